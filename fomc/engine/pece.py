@@ -1,0 +1,278 @@
+"""The batched fractional Adams-Bashforth-Moulton (PECE) engine in Taichi.
+
+Scheme (Diethelm, Ford & Freed 2002, eqs. 3.7-3.11), uniform step h, grid t_n = n h:
+
+    predictor  y^P_{n+1} = y_0 + h^a / Gamma(a+1) * sum_{j=0..n} b_{n-j} f_j
+    corrector  y_{n+1}   = y_0 + h^a / Gamma(a+2) * ( F(t_{n+1}, y^P_{n+1}) + C_n ),
+               C_n = s_n f_0 + sum_{j=1..n} c_{n-j} f_j,      f_j = F(t_j, y_j)
+
+with ``corrector_iterations`` > 1 repeating the corrector on its own output (PE(CE)^k). The order
+of convergence is 1 + a for smooth D^a y and min(1 + a, 2) per Garrappa (2010), but only a on
+solutions that behave like t^a at 0 (the usual case: see tests/test_convergence.py).
+
+One kernel launch marches B trajectories: the parallel loop runs over trajectories, time is marched
+inside it. Taichi's CPU backend gives each task at least 512 consecutive iterations of a parallel
+loop, so a plain ``for traj in range(B)`` runs B <= 512 trajectories on one core; the loop therefore
+runs over ``B * _TASK_GRAIN`` iterations of which every ``_TASK_GRAIN``-th does one trajectory,
+which puts each trajectory in a task of its own (``fomc bench`` shows the effect).
+"""
+
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import taichi as ti
+
+from fomc.engine.memory import MemoryStrategy, memory_strategy
+from fomc.engine.problem import FractionalProblem, is_finite
+from fomc.engine.runtime import ensure_runtime
+from fomc.engine.solution import Solution
+from fomc.engine.status import Status
+from fomc.engine.weights import step_factors
+from fomc.errors import FomcInputError
+
+_TASK_GRAIN = 512
+_kernels: dict[tuple[int, str], tuple[FractionalProblem, Callable]] = {}
+
+
+def history_window(problem: FractionalProblem, dt: float) -> int:
+    """Slots of the history ring: ``ceil(max_delay / dt) + 1``.
+
+    The extra slot lets the right-hand side read ``step - max_delay/dt`` both before and after the
+    state at ``step`` is stored (the evaluation that completes a step happens after the store).
+    """
+    return math.ceil(problem.max_delay / dt - 1e-9) + 1
+
+
+def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callable:
+    n_state, n_aux = problem.n_state, problem.n_aux
+    vector = ti.types.vector(n_state, ti.f64)
+    rhs, aux, state_check = problem.rhs, problem.aux, problem.state_check
+    convolve, record = memory.convolve, memory.record
+    array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+    array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+    array3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+    codes = ti.types.ndarray(dtype=ti.i32, ndim=1)
+    non_finite, out_of_bounds = int(Status.NON_FINITE), int(Status.OUT_OF_BOUNDS)
+    has_state_check = state_check is not None
+
+    @ti.func
+    def store_past(past: ti.template(), traj, step, y, t, params: ti.template()):
+        window = past.shape[2] - 1
+        slot = step % window
+        for i in ti.static(range(n_state)):
+            past[traj, i, slot] = y[i]
+        if ti.static(n_aux > 0):
+            signals = aux(t, y, traj, step, params, past)
+            for j in ti.static(range(n_aux)):
+                past[traj, n_state + j, slot] = signals[j]
+
+    @ti.func
+    def check(t, y, traj, params: ti.template(), state_bound):
+        code = 0
+        for i in ti.static(range(n_state)):
+            if is_finite(y[i]) == 0:
+                code = non_finite
+        if code == 0:
+            for i in ti.static(range(n_state)):
+                if ti.abs(y[i]) > state_bound:
+                    code = out_of_bounds
+        if ti.static(has_state_check):
+            if code == 0:
+                code = state_check(t, y, traj, params)
+        return code
+
+    @ti.kernel
+    def march(
+        initial_state: array2,
+        params: array2,
+        memory_state: array3,
+        memory_coefficients: array1,
+        past: array3,
+        saved: array3,
+        final_state: array2,
+        status: codes,
+        steps_completed: codes,
+        n_steps: ti.i32,
+        dt: ti.f64,
+        predictor_factor: ti.f64,
+        corrector_factor: ti.f64,
+        corrector_iterations: ti.i32,
+        save_every: ti.i32,
+        state_bound: ti.f64,
+    ):
+        for task in range(initial_state.shape[0] * _TASK_GRAIN):
+            if task % _TASK_GRAIN == 0:
+                traj = task // _TASK_GRAIN
+                y_0 = vector(0.0)
+                for i in ti.static(range(n_state)):
+                    y_0[i] = initial_state[traj, i]
+                window = past.shape[2] - 1
+                for i in ti.static(range(n_state)):
+                    past[traj, i, window] = y_0[i]
+                store_past(past, traj, 0, y_0, 0.0, params)
+                if ti.static(n_aux > 0):
+                    for j in ti.static(range(n_aux)):
+                        past[traj, n_state + j, window] = past[traj, n_state + j, 0]
+                code = check(0.0, y_0, traj, params, state_bound)
+                f = rhs(0.0, y_0, traj, 0, params, past)
+                for i in ti.static(range(n_state)):
+                    record(memory_state, memory_coefficients, traj, i, 0, f[i])
+                    saved[traj, 0, i] = y_0[i]
+                y = y_0
+                completed = 0
+                for n in range(n_steps):
+                    if code == 0:
+                        step = n + 1
+                        t = step * dt
+                        y_predicted = vector(0.0)
+                        y_explicit = vector(0.0)
+                        for i in ti.static(range(n_state)):
+                            predictor_sum, corrector_sum = convolve(
+                                memory_state, memory_coefficients, traj, i, n
+                            )
+                            y_predicted[i] = y_0[i] + predictor_factor * predictor_sum
+                            y_explicit[i] = y_0[i] + corrector_factor * corrector_sum
+                        y_new = y_predicted
+                        for _ in range(corrector_iterations):
+                            y_new = y_explicit + corrector_factor * rhs(
+                                t, y_new, traj, step, params, past
+                            )
+                        code = check(t, y_new, traj, params, state_bound)
+                        if code == 0:
+                            y = y_new
+                            store_past(past, traj, step, y, t, params)
+                            f_new = rhs(t, y, traj, step, params, past)
+                            for i in ti.static(range(n_state)):
+                                record(memory_state, memory_coefficients, traj, i, step, f_new[i])
+                            if step % save_every == 0:
+                                for i in ti.static(range(n_state)):
+                                    saved[traj, step // save_every, i] = y[i]
+                            completed = step
+                for i in ti.static(range(n_state)):
+                    final_state[traj, i] = y[i]
+                status[traj] = code
+                steps_completed[traj] = completed
+
+    return march
+
+
+def _kernel_for(problem: FractionalProblem, memory: MemoryStrategy) -> Callable:
+    key = (id(problem), memory.name)
+    if key not in _kernels or _kernels[key][0] is not problem:
+        _kernels[key] = (problem, _build_kernel(problem, memory))
+    return _kernels[key][1]
+
+
+def _as_batch(name: str, value: Any, width: int, batch: int | None) -> np.ndarray:
+    array = np.array(value, dtype=np.float64, ndmin=1)
+    if array.ndim == 1:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != width:
+        raise FomcInputError(name, f"array of shape {np.shape(value)}", f"shape (B, {width}) or ({width},)")
+    if batch is not None and array.shape[0] not in (1, batch):
+        raise FomcInputError(name, f"{array.shape[0]} rows", f"1 or {batch} rows (one per trajectory)")
+    if batch is not None and array.shape[0] == 1 and batch > 1:
+        array = np.repeat(array, batch, axis=0)
+    if not np.all(np.isfinite(array)):
+        raise FomcInputError(name, "non-finite entries", "finite numbers")
+    return np.ascontiguousarray(array)
+
+
+def validate_grid(alpha: float, dt: float, t_end: float) -> int:
+    """Check the order and the time grid; return the number of steps ``floor(t_end / dt)``."""
+    for name, value in (("alpha", alpha), ("dt", dt), ("t_end", t_end)):
+        if not isinstance(value, (int, float, np.floating)) or not math.isfinite(value):
+            raise FomcInputError(name, value, "a finite number")
+    if not 0.0 < alpha <= 1.0:
+        raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
+    if dt <= 0.0:
+        raise FomcInputError("dt", dt, "dt > 0")
+    if t_end < dt:
+        raise FomcInputError("t_end", t_end, f"t_end >= dt = {dt}")
+    n_steps = int(math.floor(t_end / dt + 1e-9))
+    if n_steps >= 2**31 - 2:
+        raise FomcInputError("t_end", t_end, f"fewer than 2^31 steps of dt = {dt}")
+    return n_steps
+
+
+def solve(
+    problem: FractionalProblem,
+    initial_state: Any,
+    params: Any,
+    *,
+    alpha: float,
+    dt: float,
+    t_end: float,
+    memory: str | MemoryStrategy = "full",
+    corrector_iterations: int = 1,
+    save_every: int = 1,
+    state_bound: float = 1e6,
+    arch: str = "cpu",
+) -> Solution:
+    """March B trajectories of ``D^alpha y = problem.rhs`` from t = 0 to ``floor(t_end/dt) * dt``.
+
+    Parameters
+    ----------
+    problem : the system (see :class:`fomc.engine.problem.FractionalProblem`).
+    initial_state : (B, n_state) or (n_state,) initial states y(0).
+    params : (B, n_params) or (n_params,) parameter rows (a single row is shared by all).
+    alpha : commensurate order, 0 < alpha <= 1.
+    dt : step [s], > 0. t_end : final time [s], >= dt.
+    memory : memory strategy name or object ("full").
+    corrector_iterations : corrector passes per step, >= 1 (1 is PECE).
+    save_every : keep the state every this many steps (>= 1); the final state is always kept.
+    state_bound : a trajectory with some |y_i| > state_bound stops with status OUT_OF_BOUNDS.
+    arch : "cpu" (or "cuda" where available).
+    """
+    n_steps = validate_grid(alpha, dt, t_end)
+    if not isinstance(corrector_iterations, (int, np.integer)) or corrector_iterations < 1:
+        raise FomcInputError("corrector_iterations", corrector_iterations, "an integer >= 1")
+    if not isinstance(save_every, (int, np.integer)) or save_every < 1:
+        raise FomcInputError("save_every", save_every, "an integer >= 1")
+    if not (isinstance(state_bound, (int, float)) and state_bound > 0):
+        raise FomcInputError("state_bound", state_bound, "a number > 0")
+    initial = _as_batch("initial_state", initial_state, problem.n_state, None)
+    batch = initial.shape[0]
+    rows = _as_batch("params", params, problem.n_params, batch)
+    strategy = memory_strategy(memory)
+    info = ensure_runtime(arch)
+
+    memory_state, coefficients = strategy.prepare(alpha, n_steps, batch, problem.n_state)
+    window = history_window(problem, dt)
+    past = np.zeros((batch, problem.n_channels, window + 1))
+    saved = np.full((batch, n_steps // save_every + 1, problem.n_state), np.nan)
+    final_state = np.empty((batch, problem.n_state))
+    status = np.zeros(batch, dtype=np.int32)
+    steps_completed = np.zeros(batch, dtype=np.int32)
+    predictor_factor, corrector_factor = step_factors(alpha, dt)
+
+    kernel = _kernel_for(problem, strategy)
+    start = time.perf_counter()
+    kernel(
+        initial, rows, memory_state, coefficients, past, saved, final_state, status,
+        steps_completed, n_steps, float(dt), predictor_factor, corrector_factor,
+        int(corrector_iterations), int(save_every), float(state_bound),
+    )  # fmt: skip
+    ti.sync()
+    wall = time.perf_counter() - start
+    return Solution(
+        problem=problem.name,
+        state_names=problem.state_names,
+        alpha=float(alpha),
+        dt=float(dt),
+        n_steps=n_steps,
+        t=np.arange(saved.shape[1]) * save_every * float(dt),
+        y=saved,
+        final_state=final_state,
+        status=status,
+        steps_completed=steps_completed,
+        memory=strategy.describe(),
+        corrector_iterations=int(corrector_iterations),
+        wall_seconds=wall,
+        threads=info.threads,
+        counters={"history_window": window, "memory_bytes": int(memory_state.nbytes)},
+    )

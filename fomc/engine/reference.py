@@ -1,0 +1,141 @@
+"""The same PECE scheme for one trajectory in plain NumPy: the engine's independent cross-check.
+
+It shares only two things with the Taichi engine: the weights (:mod:`fomc.engine.weights`, tested
+on their own against 50-digit arithmetic) and the problem's right-hand side, which is evaluated
+through a one-trajectory Taichi kernel so that the dynamics exist once. The history sums, the
+history layout, the delayed-value bookkeeping and the step logic are written anew here, in the
+textbook form (full arrays of y_j and f_j, sums as NumPy dot products in time order).
+"""
+
+
+from collections.abc import Callable
+
+import numpy as np
+import taichi as ti
+
+from fomc.engine.pece import _as_batch, history_window, validate_grid
+from fomc.engine.problem import FractionalProblem
+from fomc.engine.runtime import ensure_runtime
+from fomc.engine.weights import (
+    corrector_start_weights,
+    corrector_weights,
+    predictor_weights,
+    step_factors,
+)
+
+_evaluators: dict[int, tuple[FractionalProblem, Callable, Callable | None]] = {}
+
+
+def _evaluators_for(problem: FractionalProblem) -> tuple[Callable, Callable | None]:
+    entry = _evaluators.get(id(problem))
+    if entry is not None and entry[0] is problem:
+        return entry[1], entry[2]
+    n_state, n_aux = problem.n_state, problem.n_aux
+    vector = ti.types.vector(n_state, ti.f64)
+    rhs, aux = problem.rhs, problem.aux
+    array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+    array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+    array3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+
+    @ti.kernel
+    def evaluate_rhs(t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1):
+        for _ in range(1):
+            state = vector(0.0)
+            for i in ti.static(range(n_state)):
+                state[i] = y[i]
+            value = rhs(t, state, 0, step, params, past)
+            for i in ti.static(range(n_state)):
+                out[i] = value[i]
+
+    evaluate_aux = None
+    if n_aux > 0:
+
+        @ti.kernel
+        def evaluate_aux(t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1):
+            for _ in range(1):
+                state = vector(0.0)
+                for i in ti.static(range(n_state)):
+                    state[i] = y[i]
+                value = aux(t, state, 0, step, params, past)
+                for j in ti.static(range(n_aux)):
+                    out[j] = value[j]
+
+    _evaluators[id(problem)] = (problem, evaluate_rhs, evaluate_aux)
+    return evaluate_rhs, evaluate_aux
+
+
+def rhs_function(problem: FractionalProblem, params: np.ndarray) -> Callable[[float, np.ndarray], np.ndarray]:
+    """``F(t, y)`` of a problem without delays as a NumPy function (for pycaputo and others)."""
+    if problem.max_delay > 0 or problem.n_aux > 0:
+        raise ValueError(f"{problem.name} reads its history; rhs_function serves history-free problems")
+    ensure_runtime()
+    evaluate_rhs, _ = _evaluators_for(problem)
+    rows = _as_batch("params", params, problem.n_params, 1)
+    past = np.zeros((1, problem.n_channels, 2))
+
+    def source(t: float, y: np.ndarray) -> np.ndarray:
+        out = np.empty(problem.n_state)
+        evaluate_rhs(float(t), 0, np.ascontiguousarray(y, dtype=np.float64), rows, past, out)
+        return out
+
+    return source
+
+
+def solve_reference(
+    problem: FractionalProblem,
+    initial_state: np.ndarray,
+    params: np.ndarray,
+    *,
+    alpha: float,
+    dt: float,
+    t_end: float,
+    corrector_iterations: int = 1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """March one trajectory; returns ``t`` of shape (N+1,) and ``y`` of shape (N+1, n_state)."""
+    n_steps = validate_grid(alpha, dt, t_end)
+    y_0 = _as_batch("initial_state", initial_state, problem.n_state, 1)[0]
+    rows = _as_batch("params", params, problem.n_params, 1)
+    ensure_runtime()
+    evaluate_rhs, evaluate_aux = _evaluators_for(problem)
+    b = predictor_weights(alpha, n_steps + 1)
+    c = corrector_weights(alpha, n_steps + 1)
+    s = corrector_start_weights(alpha, n_steps + 1)
+    predictor_factor, corrector_factor = step_factors(alpha, dt)
+
+    # The whole history, with slot N + 1 holding the value at step 0 for the prehistory, which is
+    # exactly what the engine's ring buffer presents to the right-hand side.
+    past = np.zeros((1, problem.n_channels, n_steps + 2))
+    window = history_window(problem, dt)
+    y = np.empty((n_steps + 1, problem.n_state))
+    f = np.empty((n_steps + 1, problem.n_state))
+    out = np.empty(problem.n_state)
+    aux_out = np.empty(problem.n_aux)
+
+    def evaluate(step: int, state: np.ndarray) -> np.ndarray:
+        # Hide what the engine's ring no longer holds, so that a problem reading further back than
+        # its max_delay fails the cross-check (NaN) instead of passing by luck.
+        if step - window >= 0:
+            past[0, :, step - window] = np.nan
+        evaluate_rhs(step * dt, step, np.ascontiguousarray(state), rows, past, out)
+        return out.copy()
+
+    def accept(step: int, state: np.ndarray) -> None:
+        y[step] = state
+        past[0, : problem.n_state, step] = state
+        if evaluate_aux is not None:
+            evaluate_aux(step * dt, step, np.ascontiguousarray(state), rows, past, aux_out)
+            past[0, problem.n_state :, step] = aux_out
+        if step == 0:
+            past[0, :, n_steps + 1] = past[0, :, 0]
+        f[step] = evaluate(step, state)
+
+    accept(0, y_0)
+    for n in range(n_steps):
+        predictor_sum = b[n::-1] @ f[: n + 1]
+        corrector_sum = s[n] * f[0] + c[: n][::-1] @ f[1 : n + 1]
+        y_explicit = y_0 + corrector_factor * corrector_sum
+        y_new = y_0 + predictor_factor * predictor_sum
+        for _ in range(corrector_iterations):
+            y_new = y_explicit + corrector_factor * evaluate(n + 1, y_new)
+        accept(n + 1, y_new)
+    return np.arange(n_steps + 1) * dt, y

@@ -122,11 +122,13 @@ def solve_reference(
     def accept(step: int, state: np.ndarray) -> None:
         y[step] = state
         past[0, : problem.n_state, step] = state
+        if step == 0:
+            past[0, : problem.n_state, n_steps + 1] = state
         if evaluate_aux is not None:
             evaluate_aux(step * dt, step, np.ascontiguousarray(state), rows, past, aux_out)
             past[0, problem.n_state :, step] = aux_out
-        if step == 0:
-            past[0, :, n_steps + 1] = past[0, :, 0]
+            if step == 0:
+                past[0, problem.n_state :, n_steps + 1] = aux_out
         f[step] = evaluate(step, state)
 
     accept(0, y_0)

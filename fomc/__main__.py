@@ -1,0 +1,3 @@
+from fomc.cli import main
+import sys
+sys.exit(main())

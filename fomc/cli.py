@@ -1,0 +1,84 @@
+"""The ``fomc`` command line: wires files and options to the library, nothing more."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import fomc
+from fomc.errors import FomcInputError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fomc",
+        description=(
+            "Monte Carlo robustness studies of controllers for fractional-order (Caputo) chaotic "
+            "systems, on a batched Taichi PECE engine."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"fomc {fomc.__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    example = commands.add_parser(
+        "example", help="run a batch of open-loop FO Duffing oscillators and plot them"
+    )
+    example.add_argument("--batch", type=int, default=256, help="trajectories (default 256)")
+    example.add_argument("--t-end", type=float, default=100.0, help="final time [s] (default 100)")
+    example.add_argument("--alpha", type=float, default=0.98, help="order (default 0.98)")
+    example.add_argument("--dt", type=float, default=0.005, help="step [s] (default 0.005)")
+    example.add_argument("--seed", type=int, default=20261214, help="seed of the initial states")
+    example.add_argument("--out", type=Path, default=Path("reports/example"), help="output folder")
+    example.add_argument("--no-plot", action="store_true", help="skip the figure")
+
+    bench = commands.add_parser(
+        "bench", help="measure the engine against the NumPy implementation and pycaputo"
+    )
+    bench.add_argument(
+        "--quick", action="store_true", help="small sizes only (a smoke run, not the figures)"
+    )
+    bench.add_argument("--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi backend")
+    return parser
+
+
+def _example(args: argparse.Namespace) -> int:
+    from fomc.example import run_example
+
+    run = run_example(
+        batch=args.batch, t_end=args.t_end, alpha=args.alpha, dt=args.dt, seed=args.seed,
+        out_dir=args.out, plot=not args.no_plot,
+    )  # fmt: skip
+    print(run.solution.summary())
+    for path in run.outputs:
+        print(f"wrote {path}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from fomc.bench import run_benchmark
+
+    run_benchmark(quick=args.quick, arch=args.arch, stream=sys.stdout)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    handlers = {"example": _example, "bench": _bench}
+    try:
+        return handlers[args.command](args)
+    except FomcInputError as error:
+        print(f"fomc: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fomc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

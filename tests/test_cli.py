@@ -1,0 +1,41 @@
+"""The command line: version, help, the example run and user errors without tracebacks."""
+
+import subprocess
+import sys
+
+import pandas as pd
+
+import fomc
+
+
+def _fomc(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "fomc", *args], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+def test_version_and_help():
+    version = _fomc("--version")
+    assert version.returncode == 0
+    assert version.stdout.strip() == f"fomc {fomc.__version__}"
+    helped = _fomc("--help")
+    assert helped.returncode == 0
+    assert "example" in helped.stdout and "bench" in helped.stdout
+
+
+def test_example_run_writes_its_table_and_figure(tmp_path):
+    run = _fomc(
+        "example", "--batch", "8", "--t-end", "5", "--dt", "0.01", "--out", str(tmp_path / "out")
+    )
+    assert run.returncode == 0, run.stderr
+    assert "8 trajectories" in run.stdout and "OK: 8" in run.stdout
+    table = pd.read_csv(tmp_path / "out" / "final_states.csv")
+    assert len(table) == 8 and set(table["status"]) == {"OK"}
+    assert (tmp_path / "out" / "duffing_open_loop.png").stat().st_size > 10_000
+
+
+def test_bad_option_is_one_line_on_stderr_with_status_2(tmp_path):
+    run = _fomc("example", "--dt", "-0.5", "--out", str(tmp_path))
+    assert run.returncode == 2
+    assert run.stderr.strip() == "fomc: error: dt: got -0.5; allowed: dt > 0"
+    assert "Traceback" not in run.stderr

@@ -51,7 +51,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
     n_state, n_aux = problem.n_state, problem.n_aux
     vector = ti.types.vector(n_state, ti.f64)
     rhs, aux, state_check = problem.rhs, problem.aux, problem.state_check
-    convolve, record = memory.convolve, memory.record
+    convolve, record = memory.functions(n_state)
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
     array3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
@@ -118,9 +118,9 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                     for j in ti.static(range(n_aux)):
                         past[traj, n_state + j, window] = past[traj, n_state + j, 0]
                 code = check(0.0, y_0, traj, params, state_bound)
-                f = rhs(0.0, y_0, traj, 0, params, past)
+                f_0 = rhs(0.0, y_0, traj, 0, params, past)
+                record(memory_state, memory_coefficients, traj, 0, f_0)
                 for i in ti.static(range(n_state)):
-                    record(memory_state, memory_coefficients, traj, i, 0, f[i])
                     saved[traj, 0, i] = y_0[i]
                 y = y_0
                 completed = 0
@@ -128,15 +128,11 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                     if code == 0:
                         step = n + 1
                         t = step * dt
-                        y_predicted = vector(0.0)
-                        y_explicit = vector(0.0)
-                        for i in ti.static(range(n_state)):
-                            predictor_sum, corrector_sum = convolve(
-                                memory_state, memory_coefficients, traj, i, n
-                            )
-                            y_predicted[i] = y_0[i] + predictor_factor * predictor_sum
-                            y_explicit[i] = y_0[i] + corrector_factor * corrector_sum
-                        y_new = y_predicted
+                        predictor_sum, corrector_sum = convolve(
+                            memory_state, memory_coefficients, traj, n
+                        )
+                        y_explicit = y_0 + corrector_factor * corrector_sum
+                        y_new = y_0 + predictor_factor * predictor_sum
                         for _ in range(corrector_iterations):
                             y_new = y_explicit + corrector_factor * rhs(
                                 t, y_new, traj, step, params, past
@@ -145,9 +141,9 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                         if code == 0:
                             y = y_new
                             store_past(past, traj, step, y, t, params)
+                            # (a fresh name: rebinding the outer f_0 here would not update it)
                             f_new = rhs(t, y, traj, step, params, past)
-                            for i in ti.static(range(n_state)):
-                                record(memory_state, memory_coefficients, traj, i, step, f_new[i])
+                            record(memory_state, memory_coefficients, traj, step, f_new)
                             if step % save_every == 0:
                                 for i in ti.static(range(n_state)):
                                     saved[traj, step // save_every, i] = y[i]

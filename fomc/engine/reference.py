@@ -64,20 +64,38 @@ def _evaluators_for(problem: FractionalProblem) -> tuple[Callable, Callable | No
     return evaluate_rhs, evaluate_aux
 
 
-def rhs_function(problem: FractionalProblem, params: np.ndarray) -> Callable[[float, np.ndarray], np.ndarray]:
-    """``F(t, y)`` of a problem without delays as a NumPy function (for pycaputo and others)."""
-    if problem.max_delay > 0 or problem.n_aux > 0:
-        raise ValueError(f"{problem.name} reads its history; rhs_function serves history-free problems")
+def rhs_function(
+    problem: FractionalProblem, params: np.ndarray, *, dt: float | None = None
+) -> Callable[[float, np.ndarray], np.ndarray]:
+    """``F(t, y)`` of a problem as a NumPy function, for solvers that know nothing of fomc.
+
+    A problem that reads its past (``max_delay > 0``) needs ``dt`` (times are mapped to grid steps)
+    and the caller must hand over each accepted state with ``source.accept(step, y)``; the
+    returned function then presents that history to the right-hand side as the engine would.
+    Problems with recorded aux signals are not supported here.
+    """
+    if problem.n_aux > 0:
+        raise ValueError(f"{problem.name} records aux signals; rhs_function cannot present them")
+    if problem.max_delay > 0 and dt is None:
+        raise ValueError(f"{problem.name} reads its past: give dt")
     ensure_runtime()
     evaluate_rhs, _ = _evaluators_for(problem)
     rows = _as_batch("params", params, problem.n_params, 1)
-    past = np.zeros((1, problem.n_channels, 2))
+    window = history_window(problem, dt) if dt is not None else 1
+    past = np.zeros((1, problem.n_channels, window + 1))
 
     def source(t: float, y: np.ndarray) -> np.ndarray:
+        step = 0 if dt is None else int(round(t / dt))
         out = np.empty(problem.n_state)
-        evaluate_rhs(float(t), 0, np.ascontiguousarray(y, dtype=np.float64), rows, past, out)
+        evaluate_rhs(float(t), step, np.ascontiguousarray(y, dtype=np.float64), rows, past, out)
         return out
 
+    def accept(step: int, y: np.ndarray) -> None:
+        past[0, :, step % window] = y
+        if step == 0:
+            past[0, :, window] = y
+
+    source.accept = accept  # type: ignore[attr-defined]
     return source
 
 

@@ -25,7 +25,6 @@ import numpy as np
 import taichi as ti
 
 from fomc.engine import solve
-from fomc.engine.memory import MemoryStrategy
 from fomc.engine.memory.full import FullMemory
 from fomc.engine.reference import rhs_function, solve_reference
 from fomc.engine.runtime import ensure_runtime
@@ -34,50 +33,6 @@ from fomc.problems.delayed_duffing9 import params_for
 
 ALPHA = 0.98
 DT = 0.005
-
-
-def _time_major_functions(n_state):
-    vector = ti.types.vector(n_state, ti.f64)
-
-    @ti.func
-    def convolve(state: ti.template(), coefficients: ti.template(), traj, n):
-        # state[traj, P - j, i]: all states of one time point together (the layout not used)
-        last = state.shape[1] - 1
-        start = last - n
-        count = coefficients.shape[0] // 3
-        predictor_sum = vector(0.0)
-        corrector_sum = vector(0.0)
-        for k in range(n):
-            b_k = coefficients[k]
-            c_k = coefficients[count + k]
-            for i in ti.static(range(n_state)):
-                f = state[traj, start + k, i]
-                predictor_sum[i] += b_k * f
-                corrector_sum[i] += c_k * f
-        for i in ti.static(range(n_state)):
-            predictor_sum[i] += coefficients[n] * state[traj, last, i]
-            corrector_sum[i] += coefficients[2 * count + n] * state[traj, last, i]
-        return predictor_sum, corrector_sum
-
-    @ti.func
-    def record(state: ti.template(), coefficients: ti.template(), traj, n, f):
-        for i in ti.static(range(n_state)):
-            state[traj, state.shape[1] - 1 - n, i] = f[i]
-
-    return convolve, record
-
-
-class TimeMajorFullMemory(MemoryStrategy):
-    """Full memory in the (B, N + 1, n_state) layout: only to measure the layout choice."""
-
-    name = "full_time_major"
-
-    def functions(self, n_state):
-        return _time_major_functions(n_state)
-
-    def prepare(self, alpha, n_steps, batch, n_state):
-        state, coefficients = FullMemory().prepare(alpha, n_steps, batch, n_state)
-        return np.zeros((batch, n_steps + 1, n_state)), coefficients
 
 
 @ti.kernel
@@ -163,13 +118,14 @@ def run_benchmark(*, quick: bool = False, arch: str = "cpu", stream: TextIO) -> 
           f"arch = {info.arch}, Taichi {'.'.join(map(str, ti.__version__))}, "
           f"fast_math = {info.fast_math}")  # fmt: skip
     _engine_rate(problem, 2, 50)  # compile
+    _engine_rate(problem, 1, sizes[0], repeats=3)  # warm the thread pool, allocator and clocks
     results: dict = {"engine": {}, "numpy": {}, "pycaputo": {}}
 
     write()
     write(f"{'B':>6} {'N':>7} {'seconds':>9} {'traj-steps/s':>13} {'GFLOP/s (sums)':>15}")
     for n_steps in sizes:
         for batch in batches:
-            repeats = 3 if batch * n_steps <= 2_000_000 else 1
+            repeats = 5 if batch * n_steps <= 2_000_000 else 1
             rate, seconds = _engine_rate(problem, batch, n_steps, repeats=repeats)
             gflops = _sum_flops(batch, n_steps, problem.n_state) / seconds / 1e9
             results["engine"][(batch, n_steps)] = rate
@@ -230,8 +186,8 @@ def run_benchmark(*, quick: bool = False, arch: str = "cpu", stream: TextIO) -> 
     two = _engine_rate(problem, 2, sizes[0], repeats=5)[1]
     write(f"  one task per trajectory: B = 2 takes {two / one:.2f}x the time of B = 1 "
           f"(1.0 = both cores busy; 2.0 = one core does both)")  # fmt: skip
-    _engine_rate(problem, 2, 50, memory=TimeMajorFullMemory())  # compile
-    time_major, _ = _engine_rate(problem, batch, sizes[0], memory=TimeMajorFullMemory())
+    _engine_rate(problem, 2, 50, memory=FullMemory(layout="time_major"))  # compile
+    time_major, _ = _engine_rate(problem, batch, sizes[0], memory=FullMemory(layout="time_major"))
     state_major = results["engine"][(batch, sizes[0])]
     write(f"  history layout at B = {batch}, N = {sizes[0]}: state-major (used) "
           f"{state_major:.3g} vs time-major {time_major:.3g} traj-steps/s "

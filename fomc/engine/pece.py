@@ -156,11 +156,13 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
     return march
 
 
-def _kernel_for(problem: FractionalProblem, memory: MemoryStrategy) -> Callable:
+def _kernel_for(problem: FractionalProblem, memory: MemoryStrategy) -> tuple[Callable, bool]:
+    """The compiled march kernel for (problem, memory) and whether this call had to build it."""
     key = (id(problem), memory.name)
-    if key not in _kernels or _kernels[key][0] is not problem:
+    fresh = key not in _kernels or _kernels[key][0] is not problem
+    if fresh:
         _kernels[key] = (problem, _build_kernel(problem, memory))
-    return _kernels[key][1]
+    return _kernels[key][1], fresh
 
 
 def _as_batch(name: str, value: Any, width: int, batch: int | None) -> np.ndarray:
@@ -246,7 +248,7 @@ def solve(
     steps_completed = np.zeros(batch, dtype=np.int32)
     predictor_factor, corrector_factor = step_factors(alpha, dt)
 
-    kernel = _kernel_for(problem, strategy)
+    kernel, first_call = _kernel_for(problem, strategy)
     start = time.perf_counter()
     kernel(
         initial, rows, memory_state, coefficients, past, saved, final_state, status,
@@ -270,5 +272,10 @@ def solve(
         corrector_iterations=int(corrector_iterations),
         wall_seconds=wall,
         threads=info.threads,
-        counters={"history_window": window, "memory_bytes": int(memory_state.nbytes)},
+        counters={
+            "history_window": window,
+            "memory_bytes": int(memory_state.nbytes),
+            # the first launch of a kernel in a process compiles it (or loads Taichi's disk cache)
+            "wall_includes_compile": first_call,
+        },
     )

@@ -23,6 +23,8 @@ class Solution:
     status : (B,) int32 :class:`~fomc.engine.status.Status` codes.
     steps_completed : (B,) int32 steps accepted (``n_steps`` when status is OK).
     dt : step used [s]; ``n_steps * dt`` is the final time.
+    wall_seconds : wall time of the kernel launch; on the first launch of a kernel in a process it
+        includes compiling it (``counters["wall_includes_compile"]``).
     """
 
     problem: str
@@ -80,6 +82,7 @@ class Solution:
             f"status: {counts}\n"
             f"wall time {self.wall_seconds:.3f} s on {self.threads} threads, "
             f"{self.trajectory_steps_per_second:.3g} trajectory-steps/s"
+            + (" (includes compiling the kernel)" if self.counters.get("wall_includes_compile") else "")
         )
 
     def __str__(self) -> str:

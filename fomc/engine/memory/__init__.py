@@ -21,8 +21,7 @@ A strategy provides (see :class:`MemoryStrategy`):
 3. ``describe()`` -> a dict for the run's manifest.
 
 All components are summed in one pass over the past (not one pass per component) because every
-component shares the weights: one weight load serves n_state products (1.7x faster for 9 states
-than a pass per component, measured while building the engine; ``fomc bench`` shows the layout).
+component shares the weights: one weight load serves n_state products.
 
 "full" keeps every past value (exact sums, O(N) memory and O(N) work per step). A compressed
 strategy (sum of exponentials) plugs in here without any change to the engine.

@@ -1,3 +1,5 @@
-from fomc.cli import main
 import sys
+
+from fomc.cli import main
+
 sys.exit(main())

@@ -7,7 +7,7 @@ access) at alpha = 0.98 and dt = 0.005 (N = 24000 is the paper's Duffing horizon
 1. engine throughput (trajectory-steps per second) for B in {1, 64, 1024} and N in {6000, 24000},
    and the achieved GFLOP/s of the history sums (2 sums x 2 flops per past value and state);
 2. one trajectory with the NumPy implementation (N in {6000, 24000}) and with pycaputo's PECE
-   (N = 6000 only: its cost grows as N^2 in Python-level work), as ratios against the engine's B = 1;
+   (N = 6000 only: its cost grows as N^2 in Python-level work), as ratios to the engine's B = 1;
 3. the bytes the sums read per second against the read bandwidth of a plain vectorised loop over
    data of one trajectory's history size (cache) and over 128 MiB per thread (memory),
    the effect of giving each trajectory its own task (B = 2 against B = 1), and the history layout
@@ -15,7 +15,6 @@ access) at alpha = 0.98 and dt = 0.005 (N = 24000 is the paper's Duffing horizon
 
 Compile time is excluded: each kernel is warmed up on a short run first.
 """
-
 
 import platform
 import time
@@ -179,7 +178,8 @@ def run_benchmark(*, quick: bool = False, arch: str = "cpu", stream: TextIO) -> 
     write(f"  read bandwidth, {info.threads} threads: {memory_rate:.1f} GB/s from memory (128 MiB "
           f"per thread), {cache_rate:.1f} GB/s from cache ({history_bytes / 2**20:.2f} MiB per "
           f"thread, one trajectory's history at N = {n_steps})")  # fmt: skip
-    write(f"  history sums at B = {batch}, N = {n_steps}: {traffic:.1f} GB/s of history and weights "
+    write(f"  history sums at B = {batch}, N = {n_steps}: {traffic:.1f} GB/s of history and weights"
+          " "
           f"read = {traffic / cache_rate:.2f} of the cache read bandwidth "
           f"({traffic / memory_rate:.2f} of the memory bandwidth)")  # fmt: skip
     one = _engine_rate(problem, 1, sizes[0], repeats=5)[1]

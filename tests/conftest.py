@@ -25,7 +25,9 @@ def _recorded_input_rhs(t, y, traj, step, params: ti.template(), past: ti.templa
 def _recorded_input(t, y, traj, step, params: ti.template(), past: ti.template()):
     # u(t) = -K (x1(t) - x1(t - D dt)) + 0.1 cos t, recorded on the grid as channel 2
     delay = ti.i32(params[traj, 1])
-    return _vector1(-params[traj, 0] * (y[0] - past_value(past, traj, 0, step - delay)) + 0.1 * ti.cos(t))
+    return _vector1(
+        -params[traj, 0] * (y[0] - past_value(past, traj, 0, step - delay)) + 0.1 * ti.cos(t)
+    )
 
 
 RECORDED_INPUT = FractionalProblem(

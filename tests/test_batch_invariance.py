@@ -40,5 +40,8 @@ def test_batch_split_into_chunks_gives_the_same_numbers(rng):
     initial = np.array(problem.default_initial_state) + rng.uniform(-0.1, 0.1, size=(40, 2))
     grid = dict(alpha=0.9, dt=0.01, t_end=20.0)
     whole = solve(problem, initial, problem.default_params, **grid)
-    parts = [solve(problem, chunk, problem.default_params, **grid) for chunk in np.split(initial, [7, 30])]
+    parts = [
+        solve(problem, chunk, problem.default_params, **grid)
+        for chunk in np.split(initial, [7, 30])
+    ]
     assert np.array_equal(whole.y, np.concatenate([part.y for part in parts]))

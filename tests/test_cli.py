@@ -39,3 +39,18 @@ def test_bad_option_is_one_line_on_stderr_with_status_2(tmp_path):
     assert run.returncode == 2
     assert run.stderr.strip() == "fomc: error: dt: got -0.5; allowed: dt > 0"
     assert "Traceback" not in run.stderr
+
+
+def test_quick_benchmark_runs_and_reports_every_section():
+    """A smoke run of `fomc bench --quick` (the figures come from the full run, not from here)."""
+    import io
+
+    from fomc.bench import run_benchmark
+
+    output = io.StringIO()
+    results = run_benchmark(quick=True, stream=output)
+    text = output.getvalue()
+    assert set(results["engine"]) == {(1, 1000), (64, 1000), (1, 3000), (64, 3000)}
+    assert all(rate > 0 for rate in results["engine"].values())
+    for phrase in ("NumPy implementation", "read bandwidth", "one task per trajectory", "layout"):
+        assert phrase in text

@@ -47,4 +47,6 @@ def test_vector_state_and_batch_of_rates_converge_alike():
         relaxation_problem(3), np.ones((3, 3)), rates, alpha=0.7, dt=2.0**-9, t_end=1.0
     )
     exact = pymittagleffler.mittag_leffler(-rates[:, 0], 0.7, 1.0).real
-    np.testing.assert_allclose(solution.final_state, np.repeat(exact[:, None], 3, axis=1), atol=2e-5)
+    np.testing.assert_allclose(
+        solution.final_state, np.repeat(exact[:, None], 3, axis=1), atol=2e-5
+    )

@@ -17,7 +17,6 @@ runs over ``B * _TASK_GRAIN`` iterations of which every ``_TASK_GRAIN``-th does 
 which puts each trajectory in a task of its own (``fomc bench`` shows the effect).
 """
 
-
 import math
 import time
 from collections.abc import Callable
@@ -170,9 +169,13 @@ def _as_batch(name: str, value: Any, width: int, batch: int | None) -> np.ndarra
     if array.ndim == 1:
         array = array[None, :]
     if array.ndim != 2 or array.shape[1] != width:
-        raise FomcInputError(name, f"array of shape {np.shape(value)}", f"shape (B, {width}) or ({width},)")
+        raise FomcInputError(
+            name, f"array of shape {np.shape(value)}", f"shape (B, {width}) or ({width},)"
+        )
     if batch is not None and array.shape[0] not in (1, batch):
-        raise FomcInputError(name, f"{array.shape[0]} rows", f"1 or {batch} rows (one per trajectory)")
+        raise FomcInputError(
+            name, f"{array.shape[0]} rows", f"1 or {batch} rows (one per trajectory)"
+        )
     if batch is not None and array.shape[0] == 1 and batch > 1:
         array = np.repeat(array, batch, axis=0)
     if not np.all(np.isfinite(array)):

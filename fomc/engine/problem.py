@@ -29,7 +29,6 @@ in an enclosing scope, from within a nested ``if`` in a loop, left the outer val
 was read later. Give values computed in a nested block their own names.
 """
 
-
 from collections.abc import Callable
 from dataclasses import dataclass, field
 

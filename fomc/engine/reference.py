@@ -7,7 +7,6 @@ history layout, the delayed-value bookkeeping and the step logic are written ane
 textbook form (full arrays of y_j and f_j, sums as NumPy dot products in time order).
 """
 
-
 from collections.abc import Callable
 
 import numpy as np
@@ -51,7 +50,9 @@ def _evaluators_for(problem: FractionalProblem) -> tuple[Callable, Callable | No
     if n_aux > 0:
 
         @ti.kernel
-        def evaluate_aux(t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1):
+        def evaluate_aux(
+            t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1
+        ):
             for _ in range(1):
                 state = vector(0.0)
                 for i in ti.static(range(n_state)):
@@ -152,7 +153,7 @@ def solve_reference(
     accept(0, y_0)
     for n in range(n_steps):
         predictor_sum = b[n::-1] @ f[: n + 1]
-        corrector_sum = s[n] * f[0] + c[: n][::-1] @ f[1 : n + 1]
+        corrector_sum = s[n] * f[0] + c[:n][::-1] @ f[1 : n + 1]
         y_explicit = y_0 + corrector_factor * corrector_sum
         y_new = y_0 + predictor_factor * predictor_sum
         for _ in range(corrector_iterations):

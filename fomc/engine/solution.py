@@ -82,7 +82,11 @@ class Solution:
             f"status: {counts}\n"
             f"wall time {self.wall_seconds:.3f} s on {self.threads} threads, "
             f"{self.trajectory_steps_per_second:.3g} trajectory-steps/s"
-            + (" (includes compiling the kernel)" if self.counters.get("wall_includes_compile") else "")
+            + (
+                " (includes compiling the kernel)"
+                if self.counters.get("wall_includes_compile")
+                else ""
+            )
         )
 
     def __str__(self) -> str:

@@ -15,7 +15,6 @@ Params row: ``[K, D]``: the gain and the delay in grid steps, D = round(T / dt) 
 counts because only the caller knows dt.
 """
 
-
 import math
 
 import taichi as ti

@@ -8,7 +8,6 @@ theta = [-1, 1, 0.15, 0.3], w = 1 and d = 0.2 cos 2t, i.e. x2' = x1 - x1^3 - 0.1
 + 0.2 cos 2t (NOTES.md, "The examples"). Initial state x(0) = [0.15, 0.1].
 """
 
-
 import taichi as ti
 
 from fomc.engine.problem import FractionalProblem

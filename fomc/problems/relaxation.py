@@ -4,15 +4,14 @@ Params row: ``[lambda]`` (1/s^a). One state. Every component of a vector state r
 the same problem with several states is available through :func:`relaxation_problem`.
 """
 
-
-from functools import lru_cache
+from functools import cache
 
 import taichi as ti
 
 from fomc.engine.problem import FractionalProblem
 
 
-@lru_cache(maxsize=None)
+@cache
 def relaxation_problem(n_state: int = 1) -> FractionalProblem:
     vector = ti.types.vector(n_state, ti.f64)
 

@@ -1,7 +1,7 @@
 """Full memory: every past right-hand side value is kept and the sums are exact."""
 
 from collections.abc import Callable
-from functools import lru_cache
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -11,7 +11,7 @@ from fomc.engine.memory import MemoryStrategy
 from fomc.engine.weights import corrector_start_weights, corrector_weights, predictor_weights
 
 
-@lru_cache(maxsize=None)
+@cache
 def _functions(n_state: int, time_major: bool) -> tuple[Callable, Callable]:
     vector = ti.types.vector(n_state, ti.f64)
     time_axis = 1 if time_major else 2
@@ -77,8 +77,8 @@ class FullMemory(MemoryStrategy):
     """Keeps ``f_0 .. f_N`` for each trajectory and state component, float64.
 
     Layout ``"state_major"`` (the default): ``(B, n_state, N + 1)``, one trajectory's history of one
-    component contiguous and stored time reversed. ``"time_major"``: ``(B, N + 1, n_state)``, kept so
-    that ``fomc bench`` can measure the choice. Coefficients: see :func:`full_coefficients`.
+    component contiguous and stored time reversed. ``"time_major"``: ``(B, N + 1, n_state)``, kept
+    so that ``fomc bench`` can measure the choice. Coefficients: see :func:`full_coefficients`.
     """
 
     name = "full"

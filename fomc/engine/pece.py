@@ -140,7 +140,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                         if code == 0:
                             y = y_new
                             store_past(past, traj, step, y, t, params)
-                            # (a fresh name: rebinding the outer f_0 here would not update it)
+                            # a fresh name on purpose: see the scoping note in engine/problem.py
                             f_new = rhs(t, y, traj, step, params, past)
                             record(memory_state, memory_coefficients, traj, step, f_new)
                             if step % save_every == 0:

@@ -24,9 +24,10 @@ To define a problem (one module, then an entry in :mod:`fomc.problems`):
 5. Optionally give ``state_check(t, y, traj, params) -> i32``: 0 when the state is admissible,
    else a code >= 16 (see :class:`fomc.engine.status.Status`); the trajectory then stops with it.
 
-A Taichi trap met while writing the engine: inside a kernel, assigning a new vector to a name bound
-in an enclosing scope, from within a nested ``if`` in a loop, left the outer value in place where it
-was read later. Give values computed in a nested block their own names.
+A Taichi trap met while writing the engine: a vector ``f`` bound before the time loop and rebound
+inside a nested ``if`` (then handed to a ``ti.func`` whose parameter was also named ``f``) kept its
+old value, silently; other rebindings (``y = y_new``) behave. The rule was not isolated, so give
+values computed in a nested block names of their own.
 """
 
 from collections.abc import Callable

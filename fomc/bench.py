@@ -25,6 +25,7 @@ import taichi as ti
 
 from fomc.engine import solve
 from fomc.engine.memory.full import FullMemory
+from fomc.engine.pece import TASK_GRAIN
 from fomc.engine.reference import rhs_function, solve_reference
 from fomc.engine.runtime import ensure_runtime
 from fomc.problems import get_problem
@@ -41,9 +42,9 @@ def _stream_read(
     repeats: ti.i32,
 ):
     # one task per row (as in the engine); each row is read `repeats` times
-    for task in range(data.shape[0] * 512):
-        if task % 512 == 0:
-            row = task // 512
+    for task in range(data.shape[0] * TASK_GRAIN):
+        if task % TASK_GRAIN == 0:
+            row = task // TASK_GRAIN
             total = 0.0
             for _ in range(repeats):
                 for k in range(data.shape[1]):

@@ -35,9 +35,6 @@ def test_weights_match_50_digit_arithmetic(alpha):
     )
     for k in INDICES:
         for name, weights, exact in zip("bcs", computed, _exact(alpha, k), strict=True):
-            if exact == 0:  # c_k = 0 exactly only for a = 1 ... never; b, s never: guard anyway
-                assert weights[k] == 0.0
-                continue
             relative = abs((Decimal(float(weights[k])) - exact) / exact)
             assert relative < Decimal("4e-15"), (name, alpha, k, float(relative))
 

@@ -13,7 +13,7 @@ solutions that behave like t^a at 0 (the usual case: see tests/test_convergence.
 One kernel launch marches B trajectories: the parallel loop runs over trajectories, time is marched
 inside it. Taichi's CPU backend gives each task at least 512 consecutive iterations of a parallel
 loop, so a plain ``for traj in range(B)`` runs B <= 512 trajectories on one core; the loop therefore
-runs over ``B * _TASK_GRAIN`` iterations of which every ``_TASK_GRAIN``-th does one trajectory,
+runs over ``B * TASK_GRAIN`` iterations, of which every ``TASK_GRAIN``-th does one trajectory,
 which puts each trajectory in a task of its own (``fomc bench`` shows the effect).
 """
 
@@ -33,8 +33,8 @@ from fomc.engine.status import Status
 from fomc.engine.weights import step_factors
 from fomc.errors import FomcInputError
 
-_TASK_GRAIN = 512
-_kernels: dict[tuple[int, str], tuple[FractionalProblem, Callable]] = {}
+TASK_GRAIN = 512
+_kernels: dict[tuple[FractionalProblem, str], Callable] = {}
 
 
 def history_window(problem: FractionalProblem, dt: float) -> int:
@@ -103,9 +103,9 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
         save_every: ti.i32,
         state_bound: ti.f64,
     ):
-        for task in range(initial_state.shape[0] * _TASK_GRAIN):
-            if task % _TASK_GRAIN == 0:
-                traj = task // _TASK_GRAIN
+        for task in range(initial_state.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                traj = task // TASK_GRAIN
                 y_0 = vector(0.0)
                 for i in ti.static(range(n_state)):
                     y_0[i] = initial_state[traj, i]
@@ -156,15 +156,20 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
 
 
 def _kernel_for(problem: FractionalProblem, memory: MemoryStrategy) -> tuple[Callable, bool]:
-    """The compiled march kernel for (problem, memory) and whether this call had to build it."""
-    key = (id(problem), memory.name)
-    fresh = key not in _kernels or _kernels[key][0] is not problem
+    """The compiled march kernel for (problem, memory) and whether this call had to build it.
+
+    Problems compare by identity (``eq=False``), so a problem object keys its own kernels.
+    """
+    key = (problem, memory.name)
+    fresh = key not in _kernels
     if fresh:
-        _kernels[key] = (problem, _build_kernel(problem, memory))
-    return _kernels[key][1], fresh
+        _kernels[key] = _build_kernel(problem, memory)
+    return _kernels[key], fresh
 
 
-def _as_batch(name: str, value: Any, width: int, batch: int | None) -> np.ndarray:
+def batch_rows(name: str, value: Any, width: int, batch: int | None) -> np.ndarray:
+    """``value`` as a contiguous (rows, width) float64 array, one row per trajectory, validated;
+    a single row is repeated to ``batch`` rows when ``batch`` is given."""
     array = np.array(value, dtype=np.float64, ndmin=1)
     if array.ndim == 1:
         array = array[None, :]
@@ -236,9 +241,9 @@ def solve(
         raise FomcInputError("save_every", save_every, "an integer >= 1")
     if not (isinstance(state_bound, (int, float)) and state_bound > 0):
         raise FomcInputError("state_bound", state_bound, "a number > 0")
-    initial = _as_batch("initial_state", initial_state, problem.n_state, None)
+    initial = batch_rows("initial_state", initial_state, problem.n_state, None)
     batch = initial.shape[0]
-    rows = _as_batch("params", params, problem.n_params, batch)
+    rows = batch_rows("params", params, problem.n_params, batch)
     strategy = memory_strategy(memory)
     info = ensure_runtime(arch)
 

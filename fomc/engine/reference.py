@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 import taichi as ti
 
-from fomc.engine.pece import _as_batch, history_window, validate_grid
+from fomc.engine.pece import batch_rows, history_window, validate_grid
 from fomc.engine.problem import FractionalProblem
 from fomc.engine.runtime import ensure_runtime
 from fomc.engine.weights import (
@@ -22,47 +22,40 @@ from fomc.engine.weights import (
     step_factors,
 )
 
-_evaluators: dict[int, tuple[FractionalProblem, Callable, Callable | None]] = {}
+_evaluators: dict[FractionalProblem, tuple[Callable, Callable | None]] = {}
 
 
-def _evaluators_for(problem: FractionalProblem) -> tuple[Callable, Callable | None]:
-    entry = _evaluators.get(id(problem))
-    if entry is not None and entry[0] is problem:
-        return entry[1], entry[2]
-    n_state, n_aux = problem.n_state, problem.n_aux
+def _point_evaluator(function: Callable, n_state: int, n_out: int) -> Callable:
+    """A kernel evaluating ``function(t, y, 0, step, params, past)`` at one point into ``out``."""
     vector = ti.types.vector(n_state, ti.f64)
-    rhs, aux = problem.rhs, problem.aux
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
     array3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
 
     @ti.kernel
-    def evaluate_rhs(t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1):
+    def evaluate(t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1):
         for _ in range(1):
             state = vector(0.0)
             for i in ti.static(range(n_state)):
                 state[i] = y[i]
-            value = rhs(t, state, 0, step, params, past)
-            for i in ti.static(range(n_state)):
-                out[i] = value[i]
+            value = function(t, state, 0, step, params, past)
+            for j in ti.static(range(n_out)):
+                out[j] = value[j]
 
-    evaluate_aux = None
-    if n_aux > 0:
+    return evaluate
 
-        @ti.kernel
-        def evaluate_aux(
-            t: ti.f64, step: ti.i32, y: array1, params: array2, past: array3, out: array1
-        ):
-            for _ in range(1):
-                state = vector(0.0)
-                for i in ti.static(range(n_state)):
-                    state[i] = y[i]
-                value = aux(t, state, 0, step, params, past)
-                for j in ti.static(range(n_aux)):
-                    out[j] = value[j]
 
-    _evaluators[id(problem)] = (problem, evaluate_rhs, evaluate_aux)
-    return evaluate_rhs, evaluate_aux
+def _evaluators_for(problem: FractionalProblem) -> tuple[Callable, Callable | None]:
+    """Point evaluators of the problem's rhs and (if any) aux, compiled once per problem."""
+    if problem not in _evaluators:
+        evaluate_aux = None
+        if problem.n_aux > 0:
+            evaluate_aux = _point_evaluator(problem.aux, problem.n_state, problem.n_aux)
+        _evaluators[problem] = (
+            _point_evaluator(problem.rhs, problem.n_state, problem.n_state),
+            evaluate_aux,
+        )
+    return _evaluators[problem]
 
 
 def rhs_function(
@@ -81,7 +74,7 @@ def rhs_function(
         raise ValueError(f"{problem.name} reads its past: give dt")
     ensure_runtime()
     evaluate_rhs, _ = _evaluators_for(problem)
-    rows = _as_batch("params", params, problem.n_params, 1)
+    rows = batch_rows("params", params, problem.n_params, 1)
     window = history_window(problem, dt) if dt is not None else 1
     past = np.zeros((1, problem.n_channels, window + 1))
 
@@ -112,8 +105,8 @@ def solve_reference(
 ) -> tuple[np.ndarray, np.ndarray]:
     """March one trajectory; returns ``t`` of shape (N+1,) and ``y`` of shape (N+1, n_state)."""
     n_steps = validate_grid(alpha, dt, t_end)
-    y_0 = _as_batch("initial_state", initial_state, problem.n_state, 1)[0]
-    rows = _as_batch("params", params, problem.n_params, 1)
+    y_0 = batch_rows("initial_state", initial_state, problem.n_state, 1)[0]
+    rows = batch_rows("params", params, problem.n_params, 1)
     ensure_runtime()
     evaluate_rhs, evaluate_aux = _evaluators_for(problem)
     b = predictor_weights(alpha, n_steps + 1)

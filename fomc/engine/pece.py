@@ -70,6 +70,13 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                 past[traj, n_state + j, slot] = signals[j]
 
     @ti.func
+    def save(saved: ti.template(), saved_aux: ti.template(), past: ti.template(), traj, row, y, slot):
+        for i in ti.static(range(n_state)):
+            saved[traj, row, i] = y[i]
+        for j in ti.static(range(n_aux)):
+            saved_aux[traj, row, j] = past[traj, n_state + j, slot]
+
+    @ti.func
     def check(t, y, traj, params: ti.template(), state_bound):
         code = 0
         for i in ti.static(range(n_state)):
@@ -92,6 +99,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
         memory_coefficients: array1,
         past: array3,
         saved: array3,
+        saved_aux: array3,
         final_state: array2,
         status: codes,
         steps_completed: codes,
@@ -119,8 +127,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                 code = check(0.0, y_0, traj, params, state_bound)
                 f_0 = rhs(0.0, y_0, traj, 0, params, past)
                 record(memory_state, memory_coefficients, traj, 0, f_0)
-                for i in ti.static(range(n_state)):
-                    saved[traj, 0, i] = y_0[i]
+                save(saved, saved_aux, past, traj, 0, y_0, 0)
                 y = y_0
                 completed = 0
                 for n in range(n_steps):
@@ -144,8 +151,8 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                             f_new = rhs(t, y, traj, step, params, past)
                             record(memory_state, memory_coefficients, traj, step, f_new)
                             if step % save_every == 0:
-                                for i in ti.static(range(n_state)):
-                                    saved[traj, step // save_every, i] = y[i]
+                                save(saved, saved_aux, past, traj, step // save_every, y,
+                                     step % window)
                             completed = step
                 for i in ti.static(range(n_state)):
                     final_state[traj, i] = y[i]
@@ -251,6 +258,7 @@ def solve(
     window = history_window(problem, dt)
     past = np.zeros((batch, problem.n_channels, window + 1))
     saved = np.full((batch, n_steps // save_every + 1, problem.n_state), np.nan)
+    saved_aux = np.full((batch, saved.shape[1], max(problem.n_aux, 1)), np.nan)
     final_state = np.empty((batch, problem.n_state))
     status = np.zeros(batch, dtype=np.int32)
     steps_completed = np.zeros(batch, dtype=np.int32)
@@ -259,7 +267,7 @@ def solve(
     kernel, first_call = _kernel_for(problem, strategy)
     start = time.perf_counter()
     kernel(
-        initial, rows, memory_state, coefficients, past, saved, final_state, status,
+        initial, rows, memory_state, coefficients, past, saved, saved_aux, final_state, status,
         steps_completed, n_steps, float(dt), predictor_factor, corrector_factor,
         int(corrector_iterations), int(save_every), float(state_bound),
     )  # fmt: skip
@@ -273,6 +281,8 @@ def solve(
         n_steps=n_steps,
         t=np.arange(saved.shape[1]) * save_every * float(dt),
         y=saved,
+        aux=saved_aux[:, :, : problem.n_aux],
+        aux_names=problem.aux_names or tuple(f"aux{j}" for j in range(problem.n_aux)),
         final_state=final_state,
         status=status,
         steps_completed=steps_completed,

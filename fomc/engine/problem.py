@@ -20,7 +20,7 @@ To define a problem (one module, then an entry in :mod:`fomc.problems`):
 4. Optionally record ``n_aux`` auxiliary signals per grid point (a control input u, say, whose
    delayed value u(t - T) a controller needs): ``aux(t, y, traj, step, params, past) ->
    ti.Vector(n_aux)`` is evaluated on each accepted state and stored in ``past`` as channels
-   ``n_state .. n_state + n_aux - 1``.
+   ``n_state .. n_state + n_aux - 1`` (and saved beside the states, named by ``aux_names``).
 5. Optionally give ``state_check(t, y, traj, params) -> i32``: 0 when the state is admissible,
    else a code >= 16 (see :class:`fomc.engine.status.Status`); the trajectory then stops with it.
 
@@ -75,6 +75,7 @@ class FractionalProblem:
     max_delay: float = 0.0
     n_aux: int = 0
     aux: Callable | None = None
+    aux_names: tuple[str, ...] = field(default=())
     state_check: Callable | None = None
     description: str = ""
     default_params: tuple[float, ...] = field(default=())
@@ -87,6 +88,8 @@ class FractionalProblem:
             raise ValueError(f"{self.name}: {self.n_params} params but names {self.param_names}")
         if (self.n_aux > 0) != (self.aux is not None):
             raise ValueError(f"{self.name}: n_aux={self.n_aux} needs an aux function and back")
+        if self.aux_names and len(self.aux_names) != self.n_aux:
+            raise ValueError(f"{self.name}: {self.n_aux} aux signals but names {self.aux_names}")
         if self.max_delay < 0:
             raise ValueError(f"{self.name}: max_delay must be >= 0")
 

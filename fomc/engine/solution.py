@@ -19,6 +19,8 @@ class Solution:
     ----------
     t : (S,) saved times [s], every ``save_every`` grid steps from 0.
     y : (B, S, n_state) saved states; NaN after a trajectory stopped.
+    aux : (B, S, n_aux) the problem's recorded signals (a control input, say) at the saved times,
+        named by ``aux_names``; NaN after a trajectory stopped.
     final_state : (B, n_state) last accepted state of each trajectory.
     status : (B,) int32 :class:`~fomc.engine.status.Status` codes.
     steps_completed : (B,) int32 steps accepted (``n_steps`` when status is OK).
@@ -34,6 +36,8 @@ class Solution:
     n_steps: int
     t: np.ndarray
     y: np.ndarray
+    aux: np.ndarray
+    aux_names: tuple[str, ...]
     final_state: np.ndarray
     status: np.ndarray
     steps_completed: np.ndarray
@@ -66,9 +70,10 @@ class Solution:
         return {describe(int(c)): int(k) for c, k in zip(codes, counts, strict=True)}
 
     def to_pandas(self) -> pd.DataFrame:
-        """Long table: one row per (trajectory, saved time), one column per state component."""
+        """Long table: one row per (trajectory, saved time), one column per state and aux signal."""
         batch, saved, n_state = self.y.shape
-        frame = pd.DataFrame(self.y.reshape(batch * saved, n_state), columns=list(self.state_names))
+        values = np.concatenate([self.y, self.aux], axis=2).reshape(batch * saved, -1)
+        frame = pd.DataFrame(values, columns=[*self.state_names, *self.aux_names])
         frame.insert(0, "t", np.tile(self.t, batch))
         frame.insert(0, "trajectory", np.repeat(np.arange(batch), saved))
         return frame

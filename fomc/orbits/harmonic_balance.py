@@ -1,0 +1,219 @@
+"""Period-T orbits of the nominal, undisturbed plant by harmonic balance on the Weyl form.
+
+For a T-periodic x1(t) = sum_k X_k e^{i k w0 t} (w0 = 2 pi / T) the Weyl (periodic, lower
+terminal -infinity) derivative of order b is sum_k (i k w0)^b X_k e^{i k w0 t}. The chain
+D^a x_i = x_{i+1} then gives x_i = D^{(i-1)a} x1, and the orbit solves
+
+    R(t) = D^{na} x1(t) - phi(t, x(t)) = 0,    phi = f(t, x) + F(t, x)^T theta,
+
+projected on the harmonics 0..H (2H + 1 real equations in the 2H + 1 real coefficients of x1).
+Newton's Jacobian is assembled from the operator, not by differencing over Fourier coefficients:
+J = P [E_{na} - sum_i diag(d phi / d x_i) E_{(i-1)a}], with E_b the matrix from coefficients to
+samples of D^b x1, P the projection of samples on harmonics, and the pointwise partial derivatives
+d phi / d x_i taken by central differences in state space (absolute steps scaled by |x_i|), where
+they are well conditioned whatever the size of the coefficients.
+
+A Caputo system (lower terminal 0) has no exactly periodic solution; its solutions near a stable
+periodic regime approach this Weyl orbit as t grows (NOTES.md, "Traps").
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fomc.plants.base import Plant, drift
+
+#: real coefficient vector of x1: [a0, a1..aH, b1..bH], x1 = a0 + sum a_k cos(k w0 t) + b_k sin(k w0 t)
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A T-periodic solution of the Weyl-form plant, as a Fourier series of every state.
+
+    ``coefficients``: (n, 2H+1) real, row i the series [a0, a1..aH, b1..bH] of x_{i+1}.
+    ``residual``: max |R_k| of the harmonic-balance equations at the solution.
+    """
+
+    period: float
+    alpha: float
+    coefficients: np.ndarray
+    residual: float
+    iterations: int
+
+    @property
+    def harmonics(self) -> int:
+        return (self.coefficients.shape[1] - 1) // 2
+
+    @property
+    def n(self) -> int:
+        return self.coefficients.shape[0]
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        """States on the orbit at times ``t`` (any shape): array of shape t.shape + (n,)."""
+        return _evaluate(self, np.asarray(t, dtype=np.float64))
+
+    def amplitude(self) -> float:
+        """max over a period of ||x(t)||_inf."""
+        samples = self(np.linspace(0.0, self.period, 512, endpoint=False))
+        return float(np.max(np.abs(samples)))
+
+    def minimal_period_divisor(self, tolerance: float = 1e-8) -> int:
+        """The largest p with only harmonics that are multiples of p: minimal period T / p."""
+        h = self.harmonics
+        power = self.coefficients[:, 1 : h + 1] ** 2 + self.coefficients[:, h + 1 :] ** 2
+        active = np.flatnonzero(np.max(power, axis=0) > tolerance**2 * max(np.max(power), 1e-300)) + 1
+        if active.size == 0:
+            return 1
+        return int(np.gcd.reduce(active))
+
+    def to_dict(self) -> dict:
+        return {
+            "period": self.period,
+            "alpha": self.alpha,
+            "coefficients": self.coefficients.tolist(),
+            "residual": self.residual,
+            "iterations": self.iterations,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Orbit":
+        return cls(
+            period=float(data["period"]),
+            alpha=float(data["alpha"]),
+            coefficients=np.asarray(data["coefficients"], dtype=np.float64),
+            residual=float(data["residual"]),
+            iterations=int(data["iterations"]),
+        )
+
+
+def _evaluate(orbit: Orbit, t: np.ndarray) -> np.ndarray:
+    values = basis(t.reshape(-1), orbit.period, orbit.harmonics) @ orbit.coefficients.T
+    return values.reshape(*t.shape, orbit.n)
+
+
+def basis(t: np.ndarray, period: float, harmonics: int, order: float = 0.0) -> np.ndarray:
+    """E_order: (len(t), 2H+1) matrix mapping x1's coefficients to samples of D^order x1 (Weyl)."""
+    w0 = 2.0 * np.pi / period
+    k = np.arange(1, harmonics + 1)
+    # D^b e^{i k w0 t} = (i k w0)^b e^{i k w0 t} = |k w0|^b e^{i (k w0 t + b pi/2)}
+    scale = (k * w0) ** order
+    shift = order * np.pi / 2
+    phase = np.outer(t, k * w0) + shift
+    constant = np.ones((t.shape[0], 1)) if order == 0 else np.zeros((t.shape[0], 1))
+    # a cos(wt) + b sin(wt) -> scale * (a cos(wt + shift) + b sin(wt + shift))
+    return np.hstack([constant, scale * np.cos(phase), scale * np.sin(phase)])
+
+
+def chain_basis(t: np.ndarray, period: float, harmonics: int, alpha: float, n: int) -> list:
+    """[E_0, E_a, ..., E_{na}]: samples of x1, x2 = D^a x1, ..., x_n and D^{na} x1."""
+    return [basis(t, period, harmonics, i * alpha) for i in range(n + 1)]
+
+
+def state_coefficients(x1: np.ndarray, period: float, alpha: float, n: int) -> np.ndarray:
+    """(n, 2H+1): the series of x_1..x_n given that of x1 (x_{i+1} = D^{ia} x1)."""
+    harmonics = (x1.shape[0] - 1) // 2
+    w0 = 2.0 * np.pi / period
+    k = np.arange(1, harmonics + 1)
+    rows = [x1]
+    a, b = x1[1 : harmonics + 1], x1[harmonics + 1 :]
+    for i in range(1, n):
+        order = i * alpha
+        scale, shift = (k * w0) ** order, order * np.pi / 2
+        # a cos(wt+s) + b sin(wt+s) = (a cos s + b sin s) cos wt + (b cos s - a sin s) sin wt
+        rows.append(
+            np.concatenate(
+                [[0.0], scale * (a * np.cos(shift) + b * np.sin(shift)),
+                 scale * (b * np.cos(shift) - a * np.sin(shift))]
+            )
+        )  # fmt: skip
+    return np.vstack(rows)
+
+
+def collocation_points(period: float, harmonics: int) -> np.ndarray:
+    """Uniform samples over one period, enough (>= 8H) that cubic terms do not alias."""
+    count = int(2 ** np.ceil(np.log2(max(8 * harmonics, 64))))
+    return np.arange(count) * period / count
+
+
+def _projection(t: np.ndarray, period: float, harmonics: int) -> np.ndarray:
+    """P: samples -> [mean, cos coefficients, sin coefficients] (least squares on the grid)."""
+    return np.linalg.pinv(basis(t, period, harmonics))
+
+
+def solve_harmonic_balance(
+    plant: Plant,
+    x1_start: np.ndarray,
+    *,
+    period: float,
+    alpha: float,
+    theta=None,
+    constants=None,
+    tolerance: float = 1e-11,
+    max_iterations: int = 60,
+) -> Orbit | None:
+    """Newton on the harmonic-balance equations from the series ``x1_start`` (2H+1,).
+
+    Returns the orbit, or None when Newton does not reach max |R_k| <= ``tolerance`` (relative to
+    max(1, max |x1|)) within ``max_iterations`` damped steps.
+    """
+    n = plant.n
+    harmonics = (x1_start.shape[0] - 1) // 2
+    t = collocation_points(period, harmonics)
+    operators = chain_basis(t, period, harmonics, alpha, n)
+    projection = _projection(t, period, harmonics)
+    coefficients = np.array(x1_start, dtype=np.float64)
+
+    def residual_and_states(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        states = np.stack([operators[i] @ c for i in range(n)], axis=1)
+        return projection @ (operators[n] @ c - drift(plant, t, states, theta, constants)), states
+
+    residual, states = residual_and_states(coefficients)
+    norm = float(np.max(np.abs(residual)))
+    for iteration in range(1, max_iterations + 1):
+        scale = max(1.0, float(np.max(np.abs(states))))
+        if norm <= tolerance * scale:
+            return Orbit(
+                period=float(period), alpha=float(alpha),
+                coefficients=state_coefficients(coefficients, period, alpha, n),
+                residual=norm, iterations=iteration - 1,
+            )  # fmt: skip
+        sensitivity = operators[n].copy()
+        for i in range(n):
+            step = 1e-6 * np.maximum(1.0, np.abs(states[:, i]))
+            up, down = states.copy(), states.copy()
+            up[:, i] += step
+            down[:, i] -= step
+            partial = (drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)) / (2 * step)
+            sensitivity -= partial[:, None] * operators[i]
+        jacobian = projection @ sensitivity
+        try:
+            delta = np.linalg.solve(jacobian, -residual)
+        except np.linalg.LinAlgError:
+            return None
+        # damped Newton: halve the step until the residual decreases
+        damping = 1.0
+        while damping > 1e-4:
+            trial = coefficients + damping * delta
+            trial_residual, trial_states = residual_and_states(trial)
+            trial_norm = float(np.max(np.abs(trial_residual)))
+            if np.isfinite(trial_norm) and trial_norm < norm:
+                break
+            damping *= 0.5
+        else:
+            return None
+        coefficients, residual, states, norm = trial, trial_residual, trial_states, trial_norm
+        if float(np.max(np.abs(states))) > 1e3:
+            return None
+    return None
+
+
+def series_of(samples: np.ndarray, harmonics: int) -> np.ndarray:
+    """The 2H+1 real Fourier coefficients of one period of uniform samples (len >= 2H+1)."""
+    count = samples.shape[0]
+    spectrum = np.fft.rfft(samples) / count
+    out = np.zeros(2 * harmonics + 1)
+    out[0] = spectrum[0].real
+    top = min(harmonics, spectrum.shape[0] - 1)
+    out[1 : top + 1] = 2 * spectrum[1 : top + 1].real
+    out[harmonics + 1 : harmonics + 1 + top] = -2 * spectrum[1 : top + 1].imag
+    return out

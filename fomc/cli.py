@@ -40,6 +40,10 @@ def _parser() -> argparse.ArgumentParser:
         "--quick", action="store_true", help="small sizes only (a smoke run, not the figures)"
     )
     bench.add_argument("--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi backend")
+
+    from fomc import cli_simulate
+
+    cli_simulate.configure(commands)
     return parser
 
 
@@ -69,7 +73,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    handlers = {"example": _example, "bench": _bench}
+    from fomc import cli_simulate
+
+    handlers = {
+        "example": _example,
+        "bench": _bench,
+        "simulate": cli_simulate.run_simulate,
+        "upo": cli_simulate.run_upo,
+    }
     try:
         return handlers[args.command](args)
     except FomcInputError as error:

@@ -73,3 +73,12 @@ BLOW_UP_SINGULAR = FractionalProblem(
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(20261214)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def orbit_cache(tmp_path_factory):
+    """Orbit searches are cached on disk: keep the tests' cache out of the user's home."""
+    import os
+
+    os.environ["FOMC_CACHE_DIR"] = str(tmp_path_factory.mktemp("fomc-cache"))
+    yield

@@ -101,7 +101,7 @@ class Adaptive(Controller):
     def check(self, plant) -> None:
         super().check(plant)
         s = self.resolved(plant)
-        eta = check_vector("adaptive.eta", s.eta, plant.n, positive=True)
+        eta = check_vector("adaptive.eta", s.eta, plant.n)
         check_vector("adaptive.gamma", s.gamma, plant.m, nonnegative=True)
         check_vector("adaptive.theta_hat0", s.theta_hat0, plant.m)
         check_number("adaptive.gamma_k", s.gamma_k, low=0.0)
@@ -122,6 +122,7 @@ class Adaptive(Controller):
                 f"|arg| > alpha pi/2 = {alpha * math.pi / 2:.4g} (Matignon); these have "
                 f"min |arg| = {margin + alpha * math.pi / 2:.4g}",
             )  # fmt: skip
+        check_vector("adaptive.eta", eta, plant.n, positive=True)  # the paper's eta_i > 0
 
     def encode(self, plant, context) -> dict:
         s = self.resolved(plant)

@@ -1,0 +1,473 @@
+"""Is the open loop chaotic at these parameters? A verdict with a reason, and bifurcation diagrams.
+
+:func:`chaos_test` marches, in one batch on the engine, a reference trajectory from x(0) and
+``pairs`` copies displaced by ``separation`` in evenly spread directions of the (x1, x2) plane, all
+from t = 0 (a Caputo system remembers its whole past, so a trajectory cannot be restarted from a
+mid state, and the usual renormalised two-trajectory Lyapunov algorithm does not apply). It then
+combines three indicators, each of which a person can check against the numbers it reports:
+
+1. **Largest Lyapunov exponent (finite time)**: for each pair, the slope of ln |x_pert - x_ref|
+   against t, least squares over the linear growth window [0, t_sat], t_sat the first time the
+   separation reaches ``saturation`` times the attractor's size (or the final time when it never
+   does). The reported value is the median over pairs, the spread their standard deviation, and
+   ``growth`` the e-folds the median pair grew by before saturation.
+2. **The 0-1 test for chaos** (Gottwald & Melbourne 2004, 2009: the correlation method with the
+   oscillatory term removed, K the median over 100 values of c in (pi/5, 4 pi/5)) on x1 after
+   the transient, sampled stroboscopically at the forcing period when that gives at least
+   ``min_samples`` points, else at the coarsest whole fraction of the period that does.
+3. **The Poincare section**: the stroboscopic samples (x1, x2)(k T_f) after the transient are
+   tested for a period p <= ``max_period`` (repeat to ``period_tolerance`` of the attractor's
+   size in the last half of the window).
+
+The open loop is called chaotic when all three agree: lambda > ``lyapunov_threshold`` with at
+least ``min_growth`` e-folds of growth, K >= ``k_threshold``, and no period. Separations that grow
+at first and a section that is periodic later are *transient chaos*, reported as such (the
+fractional Duffing at a = 0.98 does this: see the module's report in reports/chaos).
+
+:func:`bifurcation` samples x1 stroboscopically at each value's forcing period after a transient,
+all values of a constant or theta entry in one batch (alpha cannot vary within a batch: one run per
+value). :func:`configure_parser` and :func:`run_command` are the ``fomc chaos`` subcommand.
+"""
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from fomc.engine.status import Status, describe
+from fomc.errors import FomcInputError
+from fomc.plants.base import Plant
+
+#: names of a plant's forcing frequency among its constants [rad/s]
+FREQUENCY_NAMES = ("omega", "w")
+
+
+# --------------------------------------------------------------------------------------- inputs
+
+
+def _named_values(
+    kind: str, names: Sequence[str], nominal: Sequence[float], given: Any
+) -> tuple[float, ...]:
+    """``given`` (None, a full sequence, or a mapping of overrides) as a full tuple of floats."""
+    values = [float(v) for v in nominal]
+    if given is None:
+        return tuple(values)
+    if isinstance(given, Mapping):
+        for name, value in given.items():
+            if name not in names:
+                raise FomcInputError(kind, name, ", ".join(names))
+            values[list(names).index(name)] = _finite(f"{kind}.{name}", value)
+        return tuple(values)
+    given = tuple(given)
+    if len(given) != len(names):
+        raise FomcInputError(kind, given, f"{len(names)} numbers ({', '.join(names)})")
+    return tuple(_finite(f"{kind}[{i}]", v) for i, v in enumerate(given))
+
+
+def _finite(name: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise FomcInputError(name, value, "a finite number") from None
+    if not math.isfinite(number):
+        raise FomcInputError(name, value, "a finite number")
+    return number
+
+
+def forcing_period(plant: Plant, constants: Sequence[float], period: float | None = None) -> float:
+    """2 pi / (the plant's forcing frequency ``omega`` or ``w``), else ``period`` or the plant's."""
+    if period is not None:
+        period = _finite("period", period)
+        if period <= 0:
+            raise FomcInputError("period", period, "a number > 0")
+        return period
+    for name in FREQUENCY_NAMES:
+        if name in plant.constant_names:
+            frequency = constants[plant.constant_names.index(name)]
+            if not frequency > 0:
+                raise FomcInputError(name, frequency, "a forcing frequency > 0 [rad/s]")
+            return 2.0 * math.pi / frequency
+    return float(plant.period)
+
+
+def _grid(period: float, dt: float, min_per_period: int = 16) -> tuple[float, int, int]:
+    """``(dt_used, steps_per_period, save_every)``: dt_used puts t = k T_f on the grid and
+    ``save_every`` (a divisor of steps_per_period) keeps >= ``min_per_period`` samples a period."""
+    dt = _finite("dt", dt)
+    if dt <= 0:
+        raise FomcInputError("dt", dt, "a number > 0")
+    steps = max(1, round(period / dt))
+    limit = max(1, steps // min_per_period)
+    save_every = max(d for d in range(1, limit + 1) if steps % d == 0)
+    return period / steps, steps, save_every
+
+
+def _open_loop(plant: Plant):
+    from fomc.closed_loop import closed_loop
+    from fomc.controllers.none import OpenLoop
+
+    # one compiled problem per plant: the open loop reads no delay, so the loop's period is moot
+    return closed_loop(plant, OpenLoop), OpenLoop()
+
+
+def _rows(plant: Plant, thetas: np.ndarray, constants: np.ndarray, dt: float) -> np.ndarray:
+    from fomc.disturbance import Disturbance
+
+    loop, settings = _open_loop(plant)
+    return np.array([
+        loop.params_row(settings, theta=th, constants=c, disturbance=Disturbance(), dt=dt)
+        for th, c in zip(thetas, constants, strict=True)
+    ])  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ the 0-1 test
+
+
+@dataclass(frozen=True)
+class ZeroOneTest:
+    """The 0-1 test's K (median over c) and the K_c it is the median of."""
+
+    k: float
+    k_c: tuple[float, ...]
+    n_samples: int
+
+
+def zero_one_test(
+    series: Any, *, n_c: int = 100, seed: int = 20261214, cut: float = 0.1
+) -> ZeroOneTest:
+    """Gottwald-Melbourne 0-1 test (the correlation method, with the oscillatory term V_osc
+    removed; Gottwald & Melbourne, SIAM J. Appl. Dyn. Syst. 8 (2009) 129-145).
+
+    ``series`` phi_1..phi_N; for each c drawn uniformly in (pi/5, 4 pi/5) (a fixed draw):
+    p_c(n) = sum_{j<=n} phi_j cos(j c), q_c(n) likewise with sin; the mean square displacement
+    M_c(n), n = 1..N/10, minus V_osc(n) = (E phi)^2 (1 - cos nc) / (1 - cos c), correlated with n.
+    K near 1: diffusive (p, q) motion, chaos; near 0: bounded motion, regular dynamics.
+    """
+    phi = np.asarray(series, dtype=np.float64).ravel()
+    if phi.size < 20 or not np.all(np.isfinite(phi)):
+        raise FomcInputError("series", f"{phi.size} samples", "at least 20 finite samples")
+    n_total = phi.size
+    n_cut = max(3, int(cut * n_total))
+    scale = np.std(phi)
+    if scale == 0.0:  # a constant series is the most regular there is
+        return ZeroOneTest(k=0.0, k_c=(0.0,) * n_c, n_samples=n_total)
+    phi = phi / scale
+    c = np.random.default_rng(seed).uniform(math.pi / 5, 4 * math.pi / 5, n_c)
+    j = np.arange(1, n_total + 1)
+    angle = np.outer(c, j)
+    p = np.cumsum(phi * np.cos(angle), axis=1)
+    q = np.cumsum(phi * np.sin(angle), axis=1)
+    lags = np.arange(1, n_cut + 1)
+    msd = np.empty((n_c, n_cut))
+    for index, n in enumerate(lags):
+        dp = p[:, n:] - p[:, :-n]
+        dq = q[:, n:] - q[:, :-n]
+        msd[:, index] = np.mean(dp * dp + dq * dq, axis=1)
+    v_osc = np.mean(phi) ** 2 * np.outer(1 / (1 - np.cos(c)), 1) * (1 - np.cos(np.outer(c, lags)))
+    d = msd - v_osc
+    k_c = np.array([_correlation(lags, row) for row in d])
+    return ZeroOneTest(k=float(np.median(k_c)), k_c=tuple(float(v) for v in k_c), n_samples=n_total)
+
+
+def _correlation(x: np.ndarray, y: np.ndarray) -> float:
+    sx, sy = np.std(x), np.std(y)
+    if sx == 0 or sy == 0:
+        return 0.0
+    return float(np.mean((x - x.mean()) * (y - y.mean())) / (sx * sy))
+
+
+# ------------------------------------------------------------------------- Poincare sections
+
+
+def section_period(points: np.ndarray, *, max_period: int = 12, tolerance: float = 0.01) -> int | None:
+    """The least p <= ``max_period`` with |P_{k+p} - P_k| <= ``tolerance`` x (the section's size,
+    at least 1e-6) for every k in the last half of ``points`` (K, dim); None when none does."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim == 1:
+        points = points[:, None]
+    tail = points[points.shape[0] // 2 :]
+    size = max(float(np.max(np.ptp(points, axis=0))), 1e-6)
+    for p in range(1, max_period + 1):
+        if tail.shape[0] < 2 * p + 2:
+            return None
+        gap = np.max(np.abs(tail[p:] - tail[:-p]))
+        if gap <= tolerance * size:
+            return p
+    return None
+
+
+# ---------------------------------------------------------------------------------- Lyapunov
+
+
+@dataclass(frozen=True)
+class DivergenceFit:
+    """Finite-time largest Lyapunov exponent from the separation of nearby pairs."""
+
+    slope: float  # median over pairs [1/s]
+    spread: float  # standard deviation over pairs [1/s]
+    slopes: tuple[float, ...]
+    growth: float  # e-folds of the median pair's separation over its window
+    window_end: float  # median t_sat [s]
+    saturated: bool  # did the median pair reach the saturation level?
+
+
+def divergence_fit(
+    t: np.ndarray, separation: np.ndarray, saturation_level: float, fit_start: float = 0.0
+) -> DivergenceFit:
+    """Slopes of ln separation (pairs, S) on t over [fit_start, t_sat] for each pair."""
+    slopes, growths, ends, saturated = [], [], [], []
+    for row in separation:
+        ok = np.isfinite(row) & (row > 0)
+        above = np.nonzero(ok & (row >= saturation_level))[0]
+        stop = int(above[0]) if above.size else int(np.nonzero(ok)[0][-1])
+        use = np.nonzero(ok[: stop + 1] & (t[: stop + 1] >= fit_start))[0]
+        if use.size < 3:
+            continue
+        log_d = np.log(row[use])
+        slope = float(np.polyfit(t[use], log_d, 1)[0])
+        slopes.append(slope)
+        growths.append(float(np.max(log_d) - log_d[0]))
+        ends.append(float(t[stop]))
+        saturated.append(bool(above.size))
+    if not slopes:
+        nan = float("nan")
+        return DivergenceFit(nan, nan, (), nan, nan, False)
+    order = np.argsort(slopes)
+    middle = int(order[len(order) // 2])
+    return DivergenceFit(
+        slope=float(np.median(slopes)),
+        spread=float(np.std(slopes, ddof=1)) if len(slopes) > 1 else 0.0,
+        slopes=tuple(slopes),
+        growth=growths[middle],
+        window_end=float(np.median(ends)),
+        saturated=bool(np.mean(saturated) >= 0.5),
+    )
+
+
+# ------------------------------------------------------------------------------- the verdict
+
+
+@dataclass(frozen=True)
+class ChaosVerdict:
+    """The answer of :func:`chaos_test`, with every number its ``reason`` quotes."""
+
+    system: str
+    alpha: float
+    constants: dict[str, float]
+    theta: dict[str, float]
+    initial_state: tuple[float, ...]
+    dt: float
+    t_end: float
+    transient: float
+    forcing_period: float
+    chaotic: bool
+    verdict: str  # "chaotic", "periodic", "transient chaos", "regular", "inconclusive", "stopped"
+    reason: str
+    lyapunov: float  # [1/s]
+    lyapunov_spread: float
+    lyapunov_slopes: tuple[float, ...]
+    lyapunov_growth: float  # e-folds before saturation
+    saturation_time: float  # [s]
+    k: float  # 0-1 test, median over c (and over the trajectories that reached t_end)
+    k_values: tuple[float, ...]  # per trajectory
+    k_samples: int
+    k_sample_interval: float  # [s]
+    section_period: int | None  # p of a period-p orbit of the stroboscopic map, None if none
+    x1_range: tuple[float, float]  # after the transient
+    status_counts: dict[str, int]
+    stopped_at: float | None  # when the reference stopped (status != OK), else None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return _jsonable(asdict(self))
+
+    def to_json(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        return path
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def chaos_test(
+    plant: Plant,
+    *,
+    alpha: float,
+    constants: Any = None,
+    theta: Any = None,
+    initial_state: Any = None,
+    dt: float = 0.005,
+    t_end: float = 600.0,
+    transient: float = 300.0,
+    separation: float = 1e-8,
+    pairs: int = 5,
+    period: float | None = None,
+    saturation: float = 0.1,
+    min_samples: int = 400,
+    lyapunov_threshold: float = 0.01,
+    min_growth: float = 5.0,
+    k_threshold: float = 0.5,
+    max_period: int = 12,
+    period_tolerance: float = 0.01,
+) -> ChaosVerdict:
+    """Is the open loop of ``plant`` (u = 0, d = 0) chaotic from ``initial_state``?
+
+    ``constants``/``theta``: None (the plant's), a full sequence, or a mapping of overrides by
+    name. ``period``: the forcing period T_f [s] (default 2 pi / omega or 2 pi / w). ``dt`` is
+    adjusted so that T_f is a whole number of steps. Everything runs from t = 0 in one batch of
+    ``pairs + 1`` trajectories; indicators use [transient, t_end]. See the module docstring.
+    """
+    alpha = _finite("alpha", alpha)
+    if not 0 < alpha <= 1:
+        raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
+    constants = _named_values("constants", plant.constant_names, plant.constants, constants)
+    theta = _named_values("theta", plant.theta_names, plant.theta, theta)
+    x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
+    if x0.shape != (plant.n,) or not np.all(np.isfinite(x0)):
+        raise FomcInputError("initial_state", initial_state, f"{plant.n} finite numbers")
+    t_end, transient = _finite("t_end", t_end), _finite("transient", transient)
+    if not 0 <= transient < t_end:
+        raise FomcInputError("transient", transient, f"0 <= transient < t_end = {t_end}")
+    if not (isinstance(pairs, int) and pairs >= 2):
+        raise FomcInputError("pairs", pairs, "an integer >= 2")
+    separation = _finite("separation", separation)
+    if not 0 < separation < 1e-2:
+        raise FomcInputError("separation", separation, "0 < separation < 1e-2")
+    t_f = forcing_period(plant, constants, period)
+    dt_used, steps_per_period, save_every = _grid(t_f, dt)
+    per_period = steps_per_period // save_every
+    if t_end - transient < 4 * t_f:
+        raise FomcInputError(
+            "t_end", t_end, f"at least transient + 4 forcing periods = {transient + 4 * t_f:.4g} s"
+        )
+
+    # reference + `pairs` displaced copies, directions spread over a half turn of (x1, x2)
+    angles = np.pi * np.arange(pairs) / pairs
+    initial = np.repeat(x0[None, :], pairs + 1, axis=0)
+    initial[1:, 0] += separation * np.cos(angles)
+    initial[1:, 1 % plant.n] += separation * np.sin(angles)
+    loop, settings = _open_loop(plant)
+    initial = np.array([loop.initial_state(settings, x) for x in initial])
+    rows = _rows(plant, [theta] * (pairs + 1), [constants] * (pairs + 1), dt_used)
+    from fomc.engine import solve
+
+    solution = solve(
+        loop.problem, initial, rows, alpha=alpha, dt=dt_used, t_end=t_end, save_every=save_every
+    )
+    t, x = solution.t, solution.y[:, :, : plant.n]
+    counts = solution.status_counts()
+    base = dict(
+        system=plant.name, alpha=alpha, constants=dict(zip(plant.constant_names, constants)),
+        theta=dict(zip(plant.theta_names, theta)), initial_state=tuple(float(v) for v in x0),
+        dt=dt_used, t_end=float(solution.t_end), transient=transient, forcing_period=t_f,
+        status_counts=counts,
+        settings=dict(
+            separation=separation, pairs=pairs, saturation=saturation, min_samples=min_samples,
+            lyapunov_threshold=lyapunov_threshold, min_growth=min_growth, k_threshold=k_threshold,
+            max_period=max_period, period_tolerance=period_tolerance, save_every=save_every,
+        ),
+    )  # fmt: skip
+    nan = float("nan")
+    if solution.status[0] != Status.OK:
+        stopped = float(solution.steps_completed[0] * dt_used)
+        code = describe(int(solution.status[0]))
+        return ChaosVerdict(
+            **base, chaotic=False, verdict="stopped",
+            reason=(
+                f"the trajectory stopped at t = {stopped:.4g} s with status {code} "
+                f"({Status(int(solution.status[0])).message if code in Status.__members__ else code})"
+                f": no verdict"
+            ),
+            lyapunov=nan, lyapunov_spread=nan, lyapunov_slopes=(), lyapunov_growth=nan,
+            saturation_time=nan, k=nan, k_values=(), k_samples=0, k_sample_interval=nan,
+            section_period=None, x1_range=(nan, nan), stopped_at=stopped,
+        )  # fmt: skip
+
+    ok = solution.status == Status.OK
+    tail = t >= transient - 1e-9
+    size = float(np.sqrt(np.sum(np.var(x[0, tail], axis=0))))
+    size = max(size, 1e-6)
+    partners = np.nonzero(ok[1:])[0] + 1
+    gaps = np.linalg.norm(x[partners] - x[0][None], axis=2)
+    fit = divergence_fit(t, gaps, saturation * size, fit_start=0.0)
+
+    # stroboscopic section x(k T_f) and the 0-1 test series
+    first = math.ceil((transient - 1e-9) / t_f) * per_period
+    section = x[0, first::per_period]
+    p = section_period(section, max_period=max_period, tolerance=period_tolerance)
+    n_periods = section.shape[0]
+    # the coarsest sampling, a whole fraction of T_f, that gives min_samples points
+    fraction = next(
+        (f for f in range(1, per_period + 1) if per_period % f == 0 and n_periods * f >= min_samples),
+        per_period,
+    )
+    stride = per_period // fraction
+    k_values = [
+        zero_one_test(x[b, first::stride, 0]).k for b in np.nonzero(ok)[0]
+    ]
+    k = float(np.median(k_values))
+    x1_tail = x[0, tail, 0]
+    sampled = x[0, first::stride, 0].size
+
+    lyap_positive = fit.slope > lyapunov_threshold and fit.growth >= min_growth
+    k_chaotic = k >= k_threshold
+    lam = _pm(fit.slope, fit.spread)
+    numbers = f"K = {k:.2f}, lambda = {lam} 1/s"
+    if p is not None and lyap_positive:
+        verdict = "transient chaos"
+        reason = (
+            f"nearby trajectories separate at lambda = {lam} 1/s ({fit.growth:.0f} e-folds by "
+            f"t = {fit.window_end:.0f} s), but the trajectory then settles on a period-{p} orbit "
+            f"of the stroboscopic map (after t = {transient:g} s): K = {k:.2f}: transient chaos, "
+            f"not chaotic"
+        )
+    elif p is not None:
+        verdict = "periodic"
+        reason = f"trajectory settles on a period-{p} orbit (section at T_f = {t_f:.4g} s): {numbers}"
+    elif lyap_positive and k_chaotic:
+        verdict = "chaotic"
+        reason = (
+            f"largest Lyapunov exponent {lam} 1/s > 0 ({fit.growth:.0f} e-folds) and 0-1 test "
+            f"K = {k:.2f}, no period <= {max_period} in the section: chaotic"
+        )
+    elif not lyap_positive and not k_chaotic:
+        verdict = "regular"
+        reason = (
+            f"no period <= {max_period} in the section but nearby trajectories do not separate "
+            f"and the 0-1 test says regular (quasi-periodic or long period): {numbers}"
+        )
+    else:
+        verdict = "inconclusive"
+        reason = (
+            f"the indicators disagree: lambda = {lam} 1/s ({fit.growth:.0f} e-folds), "
+            f"0-1 test K = {k:.2f}, no period <= {max_period}: not called chaotic"
+        )
+    return ChaosVerdict(
+        **base, chaotic=verdict == "chaotic", verdict=verdict, reason=reason,
+        lyapunov=fit.slope, lyapunov_spread=fit.spread, lyapunov_slopes=fit.slopes,
+        lyapunov_growth=fit.growth, saturation_time=fit.window_end, k=k,
+        k_values=tuple(k_values), k_samples=sampled, k_sample_interval=stride * save_every * dt_used,
+        section_period=p, x1_range=(float(x1_tail.min()), float(x1_tail.max())), stopped_at=None,
+    )  # fmt: skip
+
+
+def _pm(value: float, spread: float) -> str:
+    return f"{value:.3g} ± {spread:.2g}"

@@ -1,0 +1,152 @@
+"""Command-line wiring of ``fomc simulate`` and ``fomc upo``: options -> config -> library -> files."""
+
+import argparse
+import json
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+from fomc.errors import FomcInputError
+
+
+def parse_value(text: str):
+    """'1.5' -> 1.5, '1,2' -> (1.0, 2.0), 'true' -> True, 'sat' -> 'sat', 'none' -> None."""
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered in ("none", "null"):
+        return None
+    try:
+        if "," in text:
+            return tuple(float(v) for v in text.split(",") if v.strip())
+        return float(text)
+    except ValueError:
+        return text
+
+
+def parse_settings(items: list[str]) -> dict[str, dict[str, object]]:
+    """``["adaptive.mu=1", "constants.omega=2"]`` -> ``{"adaptive": {"mu": 1.0}, ...}``."""
+    out: dict[str, dict[str, object]] = {}
+    for item in items:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise FomcInputError("--set", item, "GROUP.NAME=VALUE, e.g. adaptive.mu=1 or constants.omega=2")
+        key, value = item.split("=", 1)
+        group, name = key.split(".", 1)
+        out.setdefault(group, {})[name] = parse_value(value)
+    return out
+
+
+def _named_values(plant, group: str, overrides: dict, names, defaults) -> tuple[float, ...] | None:
+    if not overrides:
+        return None
+    values = list(defaults)
+    for name, value in overrides.items():
+        if name not in names:
+            raise FomcInputError(f"{group}.{name}", value, ", ".join(names))
+        values[names.index(name)] = float(value)
+    return tuple(values)
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    from fomc.plants import plant_names
+
+    parser.add_argument("--system", default="duffing", help=f"plant: {', '.join(plant_names())}")
+    parser.add_argument("--scenario", default="paper", help="the plant's named scenario (default paper)")
+    parser.add_argument("--alpha", type=float, help="order (default: the scenario's)")
+    parser.add_argument("--period", type=float, help="UPO period T [s] (default: the scenario's)")
+    parser.add_argument("--harmonics", type=int, default=32, help="harmonics of the orbit search")
+    parser.add_argument("--rule", default="shadowed", help="target orbit rule: shadowed, largest, smallest, index:K")
+    parser.add_argument("--set", action="append", default=[], metavar="GROUP.NAME=VALUE",
+                        help="override: constants.NAME, theta.NAME, or CONTROLLER.FIELD (repeatable)")  # fmt: skip
+
+
+def configure(commands) -> None:
+    simulate = commands.add_parser("simulate", help="one plant, one scenario, several controllers")
+    add_common(simulate)
+    simulate.add_argument("--controllers", default="adaptive,linear",
+                          help="comma-separated: adaptive, linear, pyragas, none (default adaptive,linear)")  # fmt: skip
+    simulate.add_argument("--t-end", type=float, default=150.0, help="final time [s] (default 150)")
+    simulate.add_argument("--dt", type=float, help="requested step [s] (adjusted to T / round(T / dt))")
+    simulate.add_argument("--tolerance", type=float, default=0.05, help="convergence tolerance (default 0.05)")
+    simulate.add_argument("--no-disturbance", action="store_true", help="d(t) = 0")
+    simulate.add_argument("--save-every", type=int, default=4, help="keep every k-th step in the time series")
+    simulate.add_argument("--out", type=Path, help="output folder (default reports/simulate/SYSTEM)")
+    simulate.add_argument("--no-plot", action="store_true", help="skip the figures")
+
+    upo = commands.add_parser("upo", help="find the period-T orbits of a plant and draw them")
+    add_common(upo)
+    upo.add_argument("--out", type=Path, help="output folder (default reports/upo/SYSTEM)")
+    upo.add_argument("--no-cache", action="store_true", help="recompute even if cached")
+
+
+def _plant_overrides(plant, scenario, overrides):
+    constants = _named_values(plant, "constants", overrides.pop("constants", {}),
+                              list(plant.constant_names), scenario.constants)  # fmt: skip
+    theta = _named_values(plant, "theta", overrides.pop("theta", {}), list(plant.theta_names), plant.theta)
+    return constants, theta
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    from fomc.controllers import controller_class
+    from fomc.disturbance import Disturbance
+    from fomc.plants import get_plant
+    from fomc.simulate import SimulationConfig, simulate
+
+    plant = get_plant(args.system)
+    scenario = plant.scenario(args.scenario)
+    overrides = parse_settings(args.set)
+    constants, theta = _plant_overrides(plant, scenario, overrides)
+    controllers = []
+    for name in [n.strip() for n in args.controllers.split(",") if n.strip()]:
+        cls = controller_class(name)
+        options = overrides.pop(name, {})
+        known = {f.name for f in fields(cls)}
+        for key in options:
+            if key not in known:
+                raise FomcInputError(f"{name}.{key}", options[key], ", ".join(sorted(known)))
+        controllers.append(cls(**options))
+    if overrides:
+        group = next(iter(overrides))
+        raise FomcInputError(f"--set {group}.*", group, "constants, theta, or one of the chosen controllers")
+    config = SimulationConfig(
+        system=plant.name, scenario=scenario.name, controllers=tuple(controllers), alpha=args.alpha,
+        period=args.period, constants=constants, theta=theta, dt=args.dt, t_end=args.t_end,
+        tolerance=args.tolerance, orbit_rule=args.rule, harmonics=args.harmonics,
+        disturbance=Disturbance() if args.no_disturbance else None, save_every=args.save_every,
+    )  # fmt: skip
+    if args.save_every < 1:
+        raise FomcInputError("--save-every", args.save_every, "an integer >= 1")
+    result = simulate(config, progress=lambda m: print(m, file=sys.stderr))
+    out = args.out or Path("reports/simulate") / plant.name
+    print(result.summary())
+    for path in result.write(out, plot=not args.no_plot):
+        print(f"wrote {path}")
+    return 0
+
+
+def run_upo(args: argparse.Namespace) -> int:
+    from fomc.orbits import find_orbits
+    from fomc.orbits.plot import plot_orbits
+    from fomc.plants import get_plant
+
+    plant = get_plant(args.system)
+    scenario = plant.scenario(args.scenario)
+    constants, theta = _plant_overrides(plant, scenario, parse_settings(args.set))
+    search = find_orbits(
+        plant, alpha=scenario.alpha if args.alpha is None else args.alpha,
+        period=scenario.period if args.period is None else args.period,
+        theta=theta, constants=constants or scenario.constants, harmonics=args.harmonics,
+        rule=args.rule, use_cache=not args.no_cache,
+    )  # fmt: skip
+    print(search.table())
+    if search.from_cache:
+        print("(from the cache; --no-cache recomputes)")
+    out = args.out or Path("reports/upo") / plant.name
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "orbits.json").write_text(json.dumps(search.to_dict(), indent=1) + "\n")
+    print(f"wrote {out / 'orbits.json'}")
+    print(f"wrote {plot_orbits(search, out / 'orbits.png')}")
+    return 0 if search.target_index is not None else 1
+
+
+__all__ = ["configure", "run_simulate", "run_upo"]

@@ -1,0 +1,253 @@
+"""``fomc simulate``: one plant, one scenario, several controllers on identical plants.
+
+    config (SimulationConfig) -> target UPO (fomc.orbits) -> one engine run per controller
+    (fomc.closed_loop.run_loop) -> metrics (fomc.metrics) -> SimulationResult -> files:
+    timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors).
+"""
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from fomc.closed_loop import adjusted_step, run_loop
+from fomc.controllers import Controller, controller_class
+from fomc.disturbance import Disturbance
+from fomc.errors import FomcInputError
+from fomc.metrics import trajectory_metrics
+from fomc.orbits import OrbitSearch, find_orbits
+from fomc.plants import get_plant
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """One scenario. ``None`` fields take the plant's (scenario's) defaults.
+
+    ``theta``: the true plant parameters (default nominal); ``nominal_theta``: what the model-based
+    parts (the UPO and the linear controller) assume (default nominal). Times in seconds.
+    """
+
+    system: str = "duffing"
+    scenario: str = "paper"
+    controllers: tuple[Controller, ...] = ()
+    alpha: float | None = None
+    period: float | None = None
+    constants: tuple[float, ...] | None = None
+    theta: tuple[float, ...] | None = None
+    nominal_theta: tuple[float, ...] | None = None
+    initial_state: tuple[float, ...] | None = None
+    disturbance: Disturbance | None = None
+    dt: float | None = None
+    t_end: float = 150.0
+    tolerance: float = 0.05
+    steady_periods: int = 5
+    orbit_rule: str = "shadowed"
+    harmonics: int = 32
+    save_every: int = 4
+
+
+@dataclass(frozen=True)
+class Context:
+    """What model-based controllers may know: the target orbit, the order, the nominal model."""
+
+    orbit: Any
+    alpha: float
+    nominal_theta: tuple[float, ...]
+    constants: tuple[float, ...]
+
+
+@dataclass
+class SimulationResult:
+    config: SimulationConfig
+    resolved: dict[str, Any]
+    orbits: OrbitSearch
+    solutions: dict[str, Any]
+    metrics: dict[str, dict[str, Any]]
+    frame: pd.DataFrame = field(repr=False)
+
+    def to_pandas(self) -> pd.DataFrame:
+        return self.frame
+
+    def write(self, out_dir: Path, *, plot: bool = True) -> list[Path]:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        outputs = []
+        series = out_dir / "timeseries.parquet"
+        self.frame.to_parquet(series, index=False)
+        outputs.append(series)
+        metrics = out_dir / "metrics.json"
+        metrics.write_text(json.dumps(
+            {"scenario": self.resolved, "orbits": self.orbits.table().splitlines(),
+             "controllers": self.metrics}, indent=2, default=_plain,
+        ) + "\n")  # fmt: skip
+        outputs.append(metrics)
+        if plot:
+            from fomc.simulate_plots import plot_simulation
+
+            outputs.extend(plot_simulation(self, out_dir))
+        return outputs
+
+    def summary(self) -> str:
+        r = self.resolved
+        lines = [
+            f"{r['system']} ({r['scenario']}): alpha = {r['alpha']:g}, T = {r['period']:.6g} s, "
+            f"dt = {r['dt']:.6g} s (adjusted from {r['dt_requested']:g} so that T = "
+            f"{r['delay_steps']} steps), t_end = {r['t_end']:g} s, disturbance bound k = "
+            f"{r['disturbance_bound']:g}",
+            self.orbits.table(),
+            "",
+            f"{'controller':10s} {'status':8s} {'t_conv(delay)':>13s} {'t_conv(UPO)':>11s} "
+            f"{'rms(delay)':>10s} {'rms(UPO)':>9s} {'rms u':>8s} {'peak u':>8s} {'k_hat':>7s}",
+        ]
+        for name, m in self.metrics.items():
+            lines.append(
+                f"{name:10s} {m['status']:8s} {m['delay_error_convergence_after_on']:13.3g} "
+                f"{m.get('tracking_convergence_after_on', math.nan):11.3g} "
+                f"{m['delay_error_steady_rms']:10.3g} {m.get('tracking_steady_rms', math.nan):9.3g} "
+                f"{m['u_rms']:8.3g} {m['u_peak']:8.3g} {m.get('k_hat_final', math.nan):7.3g}"
+            )
+        lines.append(
+            f"(convergence times in s after switch-on at t_on = {r['t_on']:g} s, tolerance "
+            f"{self.config.tolerance:g}; RMS over the last {self.config.steady_periods} periods)"
+        )
+        return "\n".join(lines)
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return str(value)
+
+
+def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
+    """Run every controller of ``config`` on the same plant, scenario, disturbance and x(0)."""
+    plant = get_plant(config.system)
+    scenario = plant.scenario(config.scenario)
+    alpha = scenario.alpha if config.alpha is None else float(config.alpha)
+    period = scenario.period if config.period is None else float(config.period)
+    constants = tuple(scenario.constants if config.constants is None else config.constants)
+    theta = tuple(plant.theta if config.theta is None else config.theta)
+    nominal = tuple(plant.theta if config.nominal_theta is None else config.nominal_theta)
+    x0 = tuple(plant.initial_state if config.initial_state is None else config.initial_state)
+    disturbance = config.disturbance or Disturbance.from_mapping(plant.paper["disturbance"])
+    dt_requested = float(plant.paper.get("dt", 0.005) if config.dt is None else config.dt)
+    if not 0 < alpha <= 1:
+        raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
+    if not (math.isfinite(period) and period > 0):
+        raise FomcInputError("period", period, "a number > 0")
+    if len(constants) != len(plant.constants):
+        raise FomcInputError("constants", constants, f"{len(plant.constants)} numbers {plant.constant_names}")
+    for name, values in (("theta", theta), ("nominal_theta", nominal)):
+        if len(values) != plant.m:
+            raise FomcInputError(name, values, f"{plant.m} numbers {plant.theta_names}")
+    if len(x0) != plant.n:
+        raise FomcInputError("initial_state", x0, f"{plant.n} numbers")
+    if not config.t_end > 0:
+        raise FomcInputError("t_end", config.t_end, "a number > 0")
+    if not config.tolerance > 0:
+        raise FomcInputError("tolerance", config.tolerance, "a number > 0")
+    dt, delay_steps = adjusted_step(period, dt_requested)
+    controllers = config.controllers or (controller_class("adaptive")(), controller_class("linear")())
+    t_on_default = plant.paper.get("t_on_periods", 4) * period
+    controllers = tuple(c if c.t_on is not None else replace(c, t_on=t_on_default) for c in controllers)
+    # the order matters to Matignon's condition on eta
+    controllers = tuple(replace(c, alpha=alpha) if hasattr(c, "alpha") else c for c in controllers)
+    for c in controllers:
+        c.check(plant)
+    if len({c.name for c in controllers}) != len(controllers):
+        raise FomcInputError("controllers", [c.name for c in controllers], "each controller at most once")
+
+    say = progress or (lambda message: None)
+    say(f"searching period-{period:.4g} orbits of {plant.name} (harmonic balance)...")
+    orbits = find_orbits(plant, alpha=alpha, period=period, theta=nominal, constants=constants,
+                         harmonics=config.harmonics, rule=config.orbit_rule, dt=dt_requested)  # fmt: skip
+    target = orbits.target if orbits.target_index is not None else None
+    context = Context(orbit=target, alpha=alpha, nominal_theta=nominal, constants=constants)
+
+    solutions, metrics, frames = {}, {}, []
+    for settings in controllers:
+        if settings.needs_orbit and target is None:
+            raise FomcInputError(settings.name, "no unstable orbit found", "a target UPO")
+        say(f"simulating {settings.name} ...")
+        solution = run_loop(plant, settings, initial_states=np.array(x0)[None], alpha=alpha, dt=dt,
+                            t_end=config.t_end, theta=theta, constants=constants,
+                            disturbances=disturbance, period=period, context=context)  # fmt: skip
+        solutions[settings.name] = solution
+        metrics[settings.name] = _controller_metrics(plant, settings, solution, orbits, context, config,
+                                                     delay_steps)  # fmt: skip
+        frames.append(_frame(plant, settings, solution, target, config.save_every, delay_steps))
+    resolved = {
+        "system": plant.name, "scenario": scenario.name, "alpha": alpha, "period": period,
+        "dt": dt, "dt_requested": dt_requested, "delay_steps": delay_steps, "t_end": config.t_end,
+        "t_on": controllers[0].t_on, "constants": dict(zip(plant.constant_names, constants, strict=True)),
+        "theta": dict(zip(plant.theta_names, theta, strict=True)),
+        "nominal_theta": dict(zip(plant.theta_names, nominal, strict=True)), "initial_state": x0,
+        "disturbance": {"bias": disturbance.bias, "tones": disturbance.tones},
+        "disturbance_bound": disturbance.bound, "tolerance": config.tolerance,
+        "steady_periods": config.steady_periods, "orbit_rule": config.orbit_rule,
+        "controllers": {c.name: c.settings() for c in controllers},
+    }  # fmt: skip
+    return SimulationResult(config=config, resolved=resolved, orbits=orbits, solutions=solutions,
+                            metrics=metrics, frame=pd.concat(frames, ignore_index=True))  # fmt: skip
+
+
+def _controller_metrics(plant, settings, solution, orbits, context, config, delay_steps) -> dict:
+    from fomc.engine.status import describe
+
+    x = solution.y[0, :, : plant.n]
+    u = solution.aux[0, :, 0]
+    reference = context.orbit(solution.t) if context.orbit is not None else None
+    out: dict[str, Any] = {"status": describe(int(solution.status[0])),
+                           "steps_completed": int(solution.steps_completed[0])}  # fmt: skip
+    out.update(trajectory_metrics(solution.t, x, u, delay_steps=delay_steps, reference=reference,
+                                  t_on=settings.t_on, tolerance=config.tolerance,
+                                  steady_periods=config.steady_periods))  # fmt: skip
+    names = list(solution.state_names)
+    final = dict(zip(names, solution.final_state[0].tolist(), strict=True))
+    if "k_hat" in final:
+        out["k_hat_final"] = final["k_hat"]
+        out["theta_hat_final"] = [final[f"theta_hat{j + 1}"] for j in range(plant.m)]
+    # which orbit of the plant the loop ended on, if any (the repetitive-control term can move it)
+    last = slice(x.shape[0] - delay_steps, x.shape[0])
+    out["distance_to_orbits_last_period"] = [
+        float(np.nanmax(np.linalg.norm(x[last] - found.orbit(solution.t[last]), axis=1)))
+        for found in orbits.orbits
+    ]
+    if settings.name == "linear" and context.orbit is not None:
+        gains, margin = settings.design(plant, context)
+        out["linear_gains"] = list(gains)
+        out["matignon_margin_rad"] = margin
+    out["wall_seconds"] = solution.wall_seconds
+    return out
+
+
+def _frame(plant, settings, solution, target, save_every: int, delay_steps: int) -> pd.DataFrame:
+    rows = slice(None, None, save_every)
+    names = solution.state_names
+    data = {"controller": settings.name, "t": solution.t[rows]}
+    for index, name in enumerate(names):
+        if name in plant.state_names or name == "k_hat" or name.startswith("theta_hat"):
+            data[name] = solution.y[0, rows, index]
+    for j in range(plant.m):
+        data.setdefault(f"theta_hat{j + 1}", np.nan)
+    data.setdefault("k_hat", np.nan)
+    x = solution.y[0, :, : plant.n]
+    delay_error = np.full(x.shape[0], np.nan)
+    delay_error[delay_steps:] = np.linalg.norm(x[delay_steps:] - x[:-delay_steps], axis=1)
+    data["delay_error"] = delay_error[rows]
+    data["u"] = solution.aux[0, rows, 0]
+    data["S"] = solution.aux[0, rows, 1]
+    if target is not None:
+        reference = target(solution.t[rows])
+        for i in range(plant.n):
+            data[f"x{i + 1}_upo"] = reference[:, i]
+            data[f"e{i + 1}"] = solution.y[0, rows, i] - reference[:, i]
+        data["tracking_error"] = np.linalg.norm(solution.y[0, rows, : plant.n] - reference, axis=1)
+    return pd.DataFrame(data)

@@ -1,0 +1,96 @@
+"""The harmonic-balance UPO: residual on an independent grid, instability, the delayed-feedback
+cross-check, and Pyragas on the exact model converging to it with u -> 0. Also the Gyro regressor
+identity behind the singularity-free form."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fomc.closed_loop import run_loop
+from fomc.controllers.pyragas import Pyragas
+from fomc.orbits import find_orbits
+from fomc.orbits.harmonic_balance import basis
+from fomc.plants import drift, evaluate_plant, get_plant
+
+
+@pytest.fixture(scope="module")
+def duffing_search():
+    return find_orbits(get_plant("duffing"))
+
+
+def test_orbits_found_and_target_unstable(duffing_search):
+    search = duffing_search
+    assert len(search.orbits) >= 2
+    assert search.target_index is not None
+    target = search.orbits[search.target_index]
+    assert target.unstable and target.last_period_distance > 10 * target.first_period_distance
+    assert all(found.orbit.residual < 1e-10 for found in search.orbits)
+
+
+def test_residual_on_an_independent_grid(duffing_search):
+    # D^{2a} x1 - (F^T theta) on 1000 points that are not the collocation grid, from the series
+    plant = get_plant("duffing")
+    orbit = duffing_search.target
+    t = np.sort(np.random.default_rng(5).uniform(0, orbit.period, 1000))
+    h = orbit.harmonics
+    x1 = basis(t, orbit.period, h) @ orbit.coefficients[0]
+    x2 = basis(t, orbit.period, h, orbit.alpha) @ orbit.coefficients[0]
+    np.testing.assert_allclose(x2, orbit(t)[:, 1], atol=1e-12)
+    d2 = basis(t, orbit.period, h, 2 * orbit.alpha) @ orbit.coefficients[0]
+    residual = d2 - drift(plant, t, np.column_stack([x1, x2]))
+    assert np.max(np.abs(residual)) < 1e-8
+    # and the series has converged: the top harmonics are negligible
+    top = np.abs(orbit.coefficients[:, h - 2 : h + 1]).max()
+    assert top < 1e-10
+
+
+def test_cross_check_against_delayed_feedback(duffing_search):
+    target = duffing_search.orbits[duffing_search.target_index]
+    assert target.confirmed and target.cross_check_distance < 0.05
+
+
+def test_pyragas_on_the_exact_model_converges_to_the_upo(duffing_search):
+    plant = get_plant("duffing")
+    orbit = duffing_search.target
+    gains = duffing_search.orbits[duffing_search.target_index].cross_check_gains
+    dt = duffing_search.dt
+    delay = round(orbit.period / dt)
+    solution = run_loop(plant, Pyragas(t_on=0.0, gains=gains), initial_states=orbit(np.array(0.0))[None],
+                        alpha=orbit.alpha, dt=dt, t_end=30 * orbit.period)  # fmt: skip
+    distance = np.linalg.norm(solution.y[0, :, :2] - orbit(solution.t), axis=1)
+    per_period = distance[: 30 * delay].reshape(30, delay).max(axis=1)
+    u_per_period = np.abs(solution.aux[0, : 30 * delay, 0]).reshape(30, delay).max(axis=1)
+    assert per_period[-1] < 0.03 and u_per_period[-1] < 0.03
+    # converging: the distance and |u| keep shrinking (the Caputo memory of the start fades)
+    assert per_period[-1] < 0.7 * per_period[10] and u_per_period[-1] < 0.7 * u_per_period[10]
+
+
+def test_gyro_regressor_identity():
+    plant = get_plant("gyro")
+    x1 = np.concatenate([np.linspace(-3.1, -0.01, 200), np.linspace(0.01, 3.1, 200)])
+    states = np.column_stack([x1, np.zeros_like(x1)])
+    _, big_f, _ = evaluate_plant(plant, np.zeros_like(x1), states)
+    textbook = -((1 - np.cos(x1)) ** 2) / np.sin(x1) ** 3
+    np.testing.assert_allclose(big_f[:, 0], textbook, rtol=1e-9)
+    _, at_zero, _ = evaluate_plant(plant, np.zeros(1), np.zeros((1, 2)))
+    assert at_zero[0, 0] == 0.0  # no 0/0 at the origin
+
+
+def test_gyro_singularity_has_its_own_status():
+    from fomc.controllers.none import OpenLoop
+    from fomc.engine.status import Status
+
+    plant = get_plant("gyro")
+    # a push towards x1 = pi: the regressor term -psi1^2 tan(x1/2)... repels from 0 only weakly
+    solution = run_loop(plant, OpenLoop(), initial_states=np.array([[3.0, 5.0], [0.15, 0.1]]),
+                        alpha=0.97, dt=0.001, t_end=2.0, period=1.0)  # fmt: skip
+    assert solution.status[0] == Status.SINGULAR
+    assert np.abs(solution.final_state[0, 0]) < math.pi
+
+
+def test_cache_roundtrip(duffing_search):
+    again = find_orbits(get_plant("duffing"))
+    assert again.from_cache
+    assert again.target_index == duffing_search.target_index
+    np.testing.assert_array_equal(again.target.coefficients, duffing_search.target.coefficients)

@@ -212,7 +212,16 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
     names = list(solution.state_names)
     final = dict(zip(names, solution.final_state[0].tolist(), strict=True))
     if "k_hat" in final:
+        from fomc.metrics import convergence_time
+
+        k_hat = solution.y[0, :, names.index("k_hat")]
         out["k_hat_final"] = final["k_hat"]
+        out["k_hat_peak"] = float(np.nanmax(k_hat))
+        # settled: within 2 % of the total change k_hat(end) - k_hat(0), from then on
+        band = 0.02 * max(abs(k_hat[-1] - k_hat[0]), 1e-12)
+        out["k_hat_settle_after_on"] = (
+            convergence_time(solution.t, np.abs(k_hat - k_hat[-1]), band, settings.t_on) - settings.t_on
+        )
         out["theta_hat_final"] = [final[f"theta_hat{j + 1}"] for j in range(plant.m)]
     # which orbit of the plant the loop ended on, if any (the repetitive-control term can move it)
     last = slice(x.shape[0] - delay_steps, x.shape[0])

@@ -8,7 +8,8 @@
 3. Instability, by simulation: each orbit's own x*(0) is marched open loop (Caputo, from t = 0)
    for ``check_periods`` periods; the orbit is unstable when the distance max_t ||x - x*|| over
    the last period exceeds ``growth`` times that over the first, or a tenth of the orbit's
-   amplitude (a stable orbit pulls the trajectory in; the Caputo start is never exactly on it).
+   amplitude, and 1e-6 (a stable orbit pulls the trajectory in; the Caputo start is never exactly
+   on it, except at an equilibrium).
 4. Cross-check of every orbit against a time-domain orbit stabilised by delayed feedback: the
    exact-model Pyragas loop started on x*(0) for ``cross_check_periods`` periods, for a few gain
    pairs in one batch; the best difference max_t ||x(t) - x*(t)|| over the last period is kept.
@@ -35,7 +36,7 @@ from fomc.errors import FomcInputError
 from fomc.orbits.harmonic_balance import Orbit, series_of, solve_harmonic_balance
 from fomc.plants.base import Plant
 
-SEARCH_VERSION = 1
+SEARCH_VERSION = 2
 RULES = ("shadowed", "largest", "smallest", "index:K")
 
 
@@ -248,7 +249,7 @@ def find_orbits(
             found.append(
                 FoundOrbit(
                     orbit=orbit,
-                    unstable=bool(last > growth * first or last > 0.1 * orbit.amplitude()),
+                    unstable=bool(last > 1e-6 and (last > growth * first or last > 0.1 * orbit.amplitude())),
                     first_period_distance=first,
                     last_period_distance=last,
                     shadow_distance=float(np.nanmin(shadow)) if np.isfinite(shadow).any() else np.inf,

@@ -1,4 +1,4 @@
-"""Command-line wiring of ``fomc simulate`` and ``fomc upo``: options -> config -> library -> files."""
+"""Command-line wiring of ``fomc simulate`` and ``fomc upo``: options -> config -> library."""
 
 import argparse
 import json
@@ -29,7 +29,9 @@ def parse_settings(items: list[str]) -> dict[str, dict[str, object]]:
     out: dict[str, dict[str, object]] = {}
     for item in items:
         if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise FomcInputError("--set", item, "GROUP.NAME=VALUE, e.g. adaptive.mu=1 or constants.omega=2")
+            raise FomcInputError(
+                "--set", item, "GROUP.NAME=VALUE, e.g. adaptive.mu=1 or constants.omega=2"
+            )
         key, value = item.split("=", 1)
         group, name = key.split(".", 1)
         out.setdefault(group, {})[name] = parse_value(value)
@@ -51,26 +53,46 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     from fomc.plants import plant_names
 
     parser.add_argument("--system", default="duffing", help=f"plant: {', '.join(plant_names())}")
-    parser.add_argument("--scenario", default="paper", help="the plant's named scenario (default paper)")
+    parser.add_argument(
+        "--scenario", default="paper", help="the plant's named scenario (default paper)"
+    )
     parser.add_argument("--alpha", type=float, help="order (default: the scenario's)")
     parser.add_argument("--period", type=float, help="UPO period T [s] (default: the scenario's)")
     parser.add_argument("--harmonics", type=int, default=32, help="harmonics of the orbit search")
-    parser.add_argument("--rule", default="shadowed", help="target orbit rule: shadowed, largest, smallest, index:K")
-    parser.add_argument("--set", action="append", default=[], metavar="GROUP.NAME=VALUE",
-                        help="override: constants.NAME, theta.NAME, or CONTROLLER.FIELD (repeatable)")  # fmt: skip
+    parser.add_argument(
+        "--rule", default="shadowed", help="target orbit rule: shadowed, largest, smallest, index:K"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="GROUP.NAME=VALUE",
+        help="override: constants.NAME, theta.NAME, or CONTROLLER.FIELD (repeatable)",
+    )
 
 
 def configure(commands) -> None:
     simulate = commands.add_parser("simulate", help="one plant, one scenario, several controllers")
     add_common(simulate)
-    simulate.add_argument("--controllers", default="adaptive,linear",
-                          help="comma-separated: adaptive, linear, pyragas, none (default adaptive,linear)")  # fmt: skip
+    simulate.add_argument(
+        "--controllers",
+        default="adaptive,linear",
+        help="comma-separated: adaptive, linear, pyragas, none (default adaptive,linear)",
+    )
     simulate.add_argument("--t-end", type=float, default=150.0, help="final time [s] (default 150)")
-    simulate.add_argument("--dt", type=float, help="requested step [s] (adjusted to T / round(T / dt))")
-    simulate.add_argument("--tolerance", type=float, default=0.05, help="convergence tolerance (default 0.05)")
+    simulate.add_argument(
+        "--dt", type=float, help="requested step [s] (adjusted to T / round(T / dt))"
+    )
+    simulate.add_argument(
+        "--tolerance", type=float, default=0.05, help="convergence tolerance (default 0.05)"
+    )
     simulate.add_argument("--no-disturbance", action="store_true", help="d(t) = 0")
-    simulate.add_argument("--save-every", type=int, default=4, help="keep every k-th step in the time series")
-    simulate.add_argument("--out", type=Path, help="output folder (default reports/simulate/SYSTEM)")
+    simulate.add_argument(
+        "--save-every", type=int, default=4, help="keep every k-th step in the time series"
+    )
+    simulate.add_argument(
+        "--out", type=Path, help="output folder (default reports/simulate/SYSTEM)"
+    )
     simulate.add_argument("--no-plot", action="store_true", help="skip the figures")
 
     upo = commands.add_parser("upo", help="find the period-T orbits of a plant and draw them")
@@ -80,9 +102,16 @@ def configure(commands) -> None:
 
 
 def _plant_overrides(plant, scenario, overrides):
-    constants = _named_values(plant, "constants", overrides.pop("constants", {}),
-                              list(plant.constant_names), scenario.constants)  # fmt: skip
-    theta = _named_values(plant, "theta", overrides.pop("theta", {}), list(plant.theta_names), plant.theta)
+    constants = _named_values(
+        plant,
+        "constants",
+        overrides.pop("constants", {}),
+        list(plant.constant_names),
+        scenario.constants,
+    )
+    theta = _named_values(
+        plant, "theta", overrides.pop("theta", {}), list(plant.theta_names), plant.theta
+    )
     return constants, theta
 
 
@@ -107,13 +136,25 @@ def run_simulate(args: argparse.Namespace) -> int:
         controllers.append(cls(**options))
     if overrides:
         group = next(iter(overrides))
-        raise FomcInputError(f"--set {group}.*", group, "constants, theta, or one of the chosen controllers")
+        raise FomcInputError(
+            f"--set {group}.*", group, "constants, theta, or one of the chosen controllers"
+        )
     config = SimulationConfig(
-        system=plant.name, scenario=scenario.name, controllers=tuple(controllers), alpha=args.alpha,
-        period=args.period, constants=constants, theta=theta, dt=args.dt, t_end=args.t_end,
-        tolerance=args.tolerance, orbit_rule=args.rule, harmonics=args.harmonics,
-        disturbance=Disturbance() if args.no_disturbance else None, save_every=args.save_every,
-    )  # fmt: skip
+        system=plant.name,
+        scenario=scenario.name,
+        controllers=tuple(controllers),
+        alpha=args.alpha,
+        period=args.period,
+        constants=constants,
+        theta=theta,
+        dt=args.dt,
+        t_end=args.t_end,
+        tolerance=args.tolerance,
+        orbit_rule=args.rule,
+        harmonics=args.harmonics,
+        disturbance=Disturbance() if args.no_disturbance else None,
+        save_every=args.save_every,
+    )
     if args.save_every < 1:
         raise FomcInputError("--save-every", args.save_every, "an integer >= 1")
     result = simulate(config, progress=lambda m: print(m, file=sys.stderr))
@@ -133,11 +174,15 @@ def run_upo(args: argparse.Namespace) -> int:
     scenario = plant.scenario(args.scenario)
     constants, theta = _plant_overrides(plant, scenario, parse_settings(args.set))
     search = find_orbits(
-        plant, alpha=scenario.alpha if args.alpha is None else args.alpha,
+        plant,
+        alpha=scenario.alpha if args.alpha is None else args.alpha,
         period=scenario.period if args.period is None else args.period,
-        theta=theta, constants=constants or scenario.constants, harmonics=args.harmonics,
-        rule=args.rule, use_cache=not args.no_cache,
-    )  # fmt: skip
+        theta=theta,
+        constants=constants or scenario.constants,
+        harmonics=args.harmonics,
+        rule=args.rule,
+        use_cache=not args.no_cache,
+    )
     print(search.table())
     if search.from_cache:
         print("(from the cache; --no-cache recomputes)")

@@ -6,8 +6,8 @@ NaN for controllers without one). The parameter row holds, in order: the plant's
 its known constants, the disturbance block, the loop block ``[delay_steps, T, t_on, u_max]``
 and the controller's blocks (:class:`LoopLayout` records where each starts).
 
-    D^a x_i = x_{i+1},   D^a x_n = f(t,x) + F(t,x)^T theta + d(t) + g(t,x) u(t)   (eq. nonlinear_system)
-    u(t) = [t >= t_on] sat_{u_max}(law(t, x, x(t - T), ...)),   controller states gated the same way.
+    D^a x_i = x_{i+1},   D^a x_n = f(t,x) + F(t,x)^T theta + d(t) + g(t,x) u(t)
+    u(t) = [t >= t_on] sat_{u_max}(law(t, x, x(t - T), ...)), controller states gated alike.
 
 Gating the controller's right-hand sides by [t >= t_on] is exactly the integrals and adaptation laws
 with lower terminal t_on, while the plant keeps its memory from 0 (NOTES.md). The delay is a whole
@@ -143,7 +143,9 @@ class ClosedLoop:
 _loops: dict[tuple[str, str, float], ClosedLoop] = {}
 
 
-def closed_loop(plant: Plant, controller: type[Controller], period: float | None = None) -> ClosedLoop:
+def closed_loop(
+    plant: Plant, controller: type[Controller], period: float | None = None
+) -> ClosedLoop:
     """The closed loop of ``plant`` under ``controller`` with UPO period ``period`` (default the
     plant's), built once per (plant, controller, period): the period sizes the history ring."""
     period = float(plant.period if period is None else period)
@@ -202,9 +204,11 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         for i in ti.static(range(n - 1)):
             result[i] = y[i + 1]
         result[n - 1] = (
-            known(t, x, c) + regressor(t, x, c).dot(theta) + disturbance(t, traj, params)
+            known(t, x, c)
+            + regressor(t, x, c).dot(theta)
+            + disturbance(t, traj, params)
             + gain(t, x, c) * control[0]
-        )  # fmt: skip
+        )
         for j in ti.static(range(n_extra)):
             result[n + j] = control[2 + j]
         return result
@@ -230,7 +234,9 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         n_params=layout.width,
         rhs=rhs,
         state_names=(*plant.state_names, *extra_names),
-        param_names=tuple(f"{name}[{i}]" for name in layout.offsets for i in range(layout.sizes[name])),
+        param_names=tuple(
+            f"{name}[{i}]" for name in layout.offsets for i in range(layout.sizes[name])
+        ),
         max_delay=period,
         n_aux=2,
         aux=aux,
@@ -238,7 +244,9 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         state_check=state_check,
         description=f"{plant.description}, controller {controller.name}",
     )
-    return ClosedLoop(plant=plant, controller=controller, period=period, problem=problem, layout=layout)
+    return ClosedLoop(
+        plant=plant, controller=controller, period=period, problem=problem, layout=layout
+    )
 
 
 def run_loop(
@@ -279,11 +287,26 @@ def run_loop(
         disturbances = [disturbances or disturbance_module.Disturbance()] * batch
     rows = np.stack(
         [
-            loop.params_row(settings, theta=theta_rows[b], constants=constants,
-                            disturbance=disturbances[b], dt=dt, context=context)
+            loop.params_row(
+                settings,
+                theta=theta_rows[b],
+                constants=constants,
+                disturbance=disturbances[b],
+                dt=dt,
+                context=context,
+            )
             for b in range(batch)
         ]
-    )  # fmt: skip
+    )
     initial = np.stack([loop.initial_state(settings, x0[b]) for b in range(batch)])
-    return solve(loop.problem, initial, rows, alpha=alpha, dt=dt, t_end=t_end,
-                 save_every=save_every, state_bound=state_bound, arch=arch)  # fmt: skip
+    return solve(
+        loop.problem,
+        initial,
+        rows,
+        alpha=alpha,
+        dt=dt,
+        t_end=t_end,
+        save_every=save_every,
+        state_bound=state_bound,
+        arch=arch,
+    )

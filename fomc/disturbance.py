@@ -31,11 +31,15 @@ class Disturbance:
 
     def __post_init__(self) -> None:
         if len(self.tones) > MAX_TONES:
-            raise FomcInputError("disturbance.tones", f"{len(self.tones)} tones", f"at most {MAX_TONES}")
+            raise FomcInputError(
+                "disturbance.tones", f"{len(self.tones)} tones", f"at most {MAX_TONES}"
+            )
         for index, tone in enumerate(self.tones):
             if len(tone) != 3 or not all(math.isfinite(v) for v in tone):
                 raise FomcInputError(
-                    f"disturbance.tones[{index}]", tone, "three finite numbers (amplitude, frequency, phase)"
+                    f"disturbance.tones[{index}]",
+                    tone,
+                    "three finite numbers (amplitude, frequency, phase)",
                 )
         if not math.isfinite(self.bias):
             raise FomcInputError("disturbance.bias", self.bias, "a finite number")
@@ -76,7 +80,9 @@ def disturbance_function(offset: int) -> Callable:
         value = params[traj, offset]
         for j in ti.static(range(MAX_TONES)):
             base = offset + 1 + 3 * j
-            value += params[traj, base] * ti.sin(params[traj, base + 1] * t + params[traj, base + 2])
+            value += params[traj, base] * ti.sin(
+                params[traj, base + 1] * t + params[traj, base + 2]
+            )
         return value
 
     return disturbance

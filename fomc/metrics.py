@@ -1,7 +1,7 @@
 """Per-trajectory performance metrics of a closed loop: convergence times, steady-state errors,
 control effort, final estimates. Inputs are full-resolution arrays on the engine's grid.
 
-- delay error:     ||x(t) - x(t - T)||_2                (what Theorem 1 drives to 0, eq. error_convergence)
+- delay error:     ||x(t) - x(t - T)||_2   (what Theorem 1 drives to 0, eq. error_convergence)
 - tracking error:  ||x(t) - x*(t)||_2                   (distance to the target UPO)
 - convergence time of an error: the first grid time t >= t_on after which the error stays below
   ``tolerance`` up to the end (NaN when it never does, or when the trajectory stopped early);
@@ -38,7 +38,7 @@ def trajectory_metrics(
     tolerance: float,
     steady_periods: int,
 ) -> dict[str, float]:
-    """Metrics of one trajectory: ``t`` (N,), ``x`` (N, n), ``u`` (N,), ``reference`` x*(t) (N, n)."""
+    """Metrics of one trajectory: ``t`` (N,), ``x`` (N, n), ``u`` (N,), ``reference`` (N, n)."""
     delay_error = np.full(t.shape[0], np.nan)
     delay_error[delay_steps:] = np.linalg.norm(x[delay_steps:] - x[:-delay_steps], axis=1)
     window = slice(max(0, t.shape[0] - steady_periods * delay_steps), t.shape[0])

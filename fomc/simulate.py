@@ -1,8 +1,8 @@
 """``fomc simulate``: one plant, one scenario, several controllers on identical plants.
 
-    config (SimulationConfig) -> target UPO (fomc.orbits) -> one engine run per controller
-    (fomc.closed_loop.run_loop) -> metrics (fomc.metrics) -> SimulationResult -> files:
-    timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors).
+config (SimulationConfig) -> target UPO (fomc.orbits) -> one engine run per controller
+(fomc.closed_loop.run_loop) -> metrics (fomc.metrics) -> SimulationResult -> files:
+timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors).
 """
 
 import json
@@ -79,10 +79,18 @@ class SimulationResult:
         self.frame.to_parquet(series, index=False)
         outputs.append(series)
         metrics = out_dir / "metrics.json"
-        metrics.write_text(json.dumps(
-            {"scenario": self.resolved, "orbits": self.orbits.table().splitlines(),
-             "controllers": self.metrics}, indent=2, default=_plain,
-        ) + "\n")  # fmt: skip
+        metrics.write_text(
+            json.dumps(
+                {
+                    "scenario": self.resolved,
+                    "orbits": self.orbits.table().splitlines(),
+                    "controllers": self.metrics,
+                },
+                indent=2,
+                default=_plain,
+            )
+            + "\n"
+        )
         outputs.append(metrics)
         if plot:
             from fomc.simulate_plots import plot_simulation
@@ -106,7 +114,8 @@ class SimulationResult:
             lines.append(
                 f"{name:10s} {m['status']:8s} {m['delay_error_convergence_after_on']:13.3g} "
                 f"{m.get('tracking_convergence_after_on', math.nan):11.3g} "
-                f"{m['delay_error_steady_rms']:10.3g} {m.get('tracking_steady_rms', math.nan):9.3g} "
+                f"{m['delay_error_steady_rms']:10.3g} "
+                f"{m.get('tracking_steady_rms', math.nan):9.3g} "
                 f"{m['u_rms']:8.3g} {m['u_peak']:8.3g} {m.get('k_hat_final', math.nan):7.3g}"
             )
         lines.append(
@@ -143,7 +152,9 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
     if not (math.isfinite(period) and period > 0):
         raise FomcInputError("period", period, "a number > 0")
     if len(constants) != len(plant.constants):
-        raise FomcInputError("constants", constants, f"{len(plant.constants)} numbers {plant.constant_names}")
+        raise FomcInputError(
+            "constants", constants, f"{len(plant.constants)} numbers {plant.constant_names}"
+        )
     for name, values in (("theta", theta), ("nominal_theta", nominal)):
         if len(values) != plant.m:
             raise FomcInputError(name, values, f"{plant.m} numbers {plant.theta_names}")
@@ -154,20 +165,35 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
     if not config.tolerance > 0:
         raise FomcInputError("tolerance", config.tolerance, "a number > 0")
     dt, delay_steps = adjusted_step(period, dt_requested)
-    controllers = config.controllers or (controller_class("adaptive")(), controller_class("linear")())
+    controllers = config.controllers or (
+        controller_class("adaptive")(),
+        controller_class("linear")(),
+    )
     t_on_default = plant.paper.get("t_on_periods", 4) * period
-    controllers = tuple(c if c.t_on is not None else replace(c, t_on=t_on_default) for c in controllers)
+    controllers = tuple(
+        c if c.t_on is not None else replace(c, t_on=t_on_default) for c in controllers
+    )
     # the order matters to Matignon's condition on eta
     controllers = tuple(replace(c, alpha=alpha) if hasattr(c, "alpha") else c for c in controllers)
     for c in controllers:
         c.check(plant)
     if len({c.name for c in controllers}) != len(controllers):
-        raise FomcInputError("controllers", [c.name for c in controllers], "each controller at most once")
+        raise FomcInputError(
+            "controllers", [c.name for c in controllers], "each controller at most once"
+        )
 
     say = progress or (lambda message: None)
     say(f"searching period-{period:.4g} orbits of {plant.name} (harmonic balance)...")
-    orbits = find_orbits(plant, alpha=alpha, period=period, theta=nominal, constants=constants,
-                         harmonics=config.harmonics, rule=config.orbit_rule, dt=dt_requested)  # fmt: skip
+    orbits = find_orbits(
+        plant,
+        alpha=alpha,
+        period=period,
+        theta=nominal,
+        constants=constants,
+        harmonics=config.harmonics,
+        rule=config.orbit_rule,
+        dt=dt_requested,
+    )
     target = orbits.target if orbits.target_index is not None else None
     context = Context(orbit=target, alpha=alpha, nominal_theta=nominal, constants=constants)
 
@@ -176,26 +202,53 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
         if settings.needs_orbit and target is None:
             raise FomcInputError(settings.name, "no unstable orbit found", "a target UPO")
         say(f"simulating {settings.name} ...")
-        solution = run_loop(plant, settings, initial_states=np.array(x0)[None], alpha=alpha, dt=dt,
-                            t_end=config.t_end, theta=theta, constants=constants,
-                            disturbances=disturbance, period=period, context=context)  # fmt: skip
+        solution = run_loop(
+            plant,
+            settings,
+            initial_states=np.array(x0)[None],
+            alpha=alpha,
+            dt=dt,
+            t_end=config.t_end,
+            theta=theta,
+            constants=constants,
+            disturbances=disturbance,
+            period=period,
+            context=context,
+        )
         solutions[settings.name] = solution
-        metrics[settings.name] = _controller_metrics(plant, settings, solution, orbits, context, config,
-                                                     delay_steps)  # fmt: skip
+        metrics[settings.name] = _controller_metrics(
+            plant, settings, solution, orbits, context, config, delay_steps
+        )
         frames.append(_frame(plant, settings, solution, target, config.save_every, delay_steps))
     resolved = {
-        "system": plant.name, "scenario": scenario.name, "alpha": alpha, "period": period,
-        "dt": dt, "dt_requested": dt_requested, "delay_steps": delay_steps, "t_end": config.t_end,
-        "t_on": controllers[0].t_on, "constants": dict(zip(plant.constant_names, constants, strict=True)),
+        "system": plant.name,
+        "scenario": scenario.name,
+        "alpha": alpha,
+        "period": period,
+        "dt": dt,
+        "dt_requested": dt_requested,
+        "delay_steps": delay_steps,
+        "t_end": config.t_end,
+        "t_on": controllers[0].t_on,
+        "constants": dict(zip(plant.constant_names, constants, strict=True)),
         "theta": dict(zip(plant.theta_names, theta, strict=True)),
-        "nominal_theta": dict(zip(plant.theta_names, nominal, strict=True)), "initial_state": x0,
+        "nominal_theta": dict(zip(plant.theta_names, nominal, strict=True)),
+        "initial_state": x0,
         "disturbance": {"bias": disturbance.bias, "tones": disturbance.tones},
-        "disturbance_bound": disturbance.bound, "tolerance": config.tolerance,
-        "steady_periods": config.steady_periods, "orbit_rule": config.orbit_rule,
+        "disturbance_bound": disturbance.bound,
+        "tolerance": config.tolerance,
+        "steady_periods": config.steady_periods,
+        "orbit_rule": config.orbit_rule,
         "controllers": {c.name: c.settings() for c in controllers},
-    }  # fmt: skip
-    return SimulationResult(config=config, resolved=resolved, orbits=orbits, solutions=solutions,
-                            metrics=metrics, frame=pd.concat(frames, ignore_index=True))  # fmt: skip
+    }
+    return SimulationResult(
+        config=config,
+        resolved=resolved,
+        orbits=orbits,
+        solutions=solutions,
+        metrics=metrics,
+        frame=pd.concat(frames, ignore_index=True),
+    )
 
 
 def _controller_metrics(plant, settings, solution, orbits, context, config, delay_steps) -> dict:
@@ -204,11 +257,22 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
     x = solution.y[0, :, : plant.n]
     u = solution.aux[0, :, 0]
     reference = context.orbit(solution.t) if context.orbit is not None else None
-    out: dict[str, Any] = {"status": describe(int(solution.status[0])),
-                           "steps_completed": int(solution.steps_completed[0])}  # fmt: skip
-    out.update(trajectory_metrics(solution.t, x, u, delay_steps=delay_steps, reference=reference,
-                                  t_on=settings.t_on, tolerance=config.tolerance,
-                                  steady_periods=config.steady_periods))  # fmt: skip
+    out: dict[str, Any] = {
+        "status": describe(int(solution.status[0])),
+        "steps_completed": int(solution.steps_completed[0]),
+    }
+    out.update(
+        trajectory_metrics(
+            solution.t,
+            x,
+            u,
+            delay_steps=delay_steps,
+            reference=reference,
+            t_on=settings.t_on,
+            tolerance=config.tolerance,
+            steady_periods=config.steady_periods,
+        )
+    )
     names = list(solution.state_names)
     final = dict(zip(names, solution.final_state[0].tolist(), strict=True))
     if "k_hat" in final:
@@ -220,7 +284,8 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
         # settled: within 2 % of the total change k_hat(end) - k_hat(0), from then on
         band = 0.02 * max(abs(k_hat[-1] - k_hat[0]), 1e-12)
         out["k_hat_settle_after_on"] = (
-            convergence_time(solution.t, np.abs(k_hat - k_hat[-1]), band, settings.t_on) - settings.t_on
+            convergence_time(solution.t, np.abs(k_hat - k_hat[-1]), band, settings.t_on)
+            - settings.t_on
         )
         out["theta_hat_final"] = [final[f"theta_hat{j + 1}"] for j in range(plant.m)]
     # which orbit of the plant the loop ended on, if any (the repetitive-control term can move it)

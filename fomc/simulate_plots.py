@@ -58,7 +58,9 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
     fig, ax = plt.subplots(1, 1, figsize=(9, 3))
     for name, part in groups:
         if np.isfinite(part["k_hat"]).any():
-            ax.plot(part["t"], part["k_hat"], lw=0.9, color=COLOURS.get(name), label=f"k_hat ({name})")
+            ax.plot(
+                part["t"], part["k_hat"], lw=0.9, color=COLOURS.get(name), label=f"k_hat ({name})"
+            )
     ax.axhline(r["disturbance_bound"], color="tab:blue", ls="--", lw=0.8, label="true bound k")
     ax.set_ylabel("k_hat")
     ax.legend(fontsize=8)
@@ -76,10 +78,21 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
     fig, ax = plt.subplots(1, 1, figsize=(9, 3.4))
     for name, part in groups:
         if "tracking_error" in part:
-            ax.semilogy(part["t"], part["tracking_error"], lw=0.8, color=COLOURS.get(name),
-                        label=f"{name}: ||x - x*||")  # fmt: skip
-        ax.semilogy(part["t"], part["delay_error"], lw=0.6, ls="--", color=COLOURS.get(name),
-                    label=f"{name}: ||x(t) - x(t-T)||")  # fmt: skip
+            ax.semilogy(
+                part["t"],
+                part["tracking_error"],
+                lw=0.8,
+                color=COLOURS.get(name),
+                label=f"{name}: ||x - x*||",
+            )
+        ax.semilogy(
+            part["t"],
+            part["delay_error"],
+            lw=0.6,
+            ls="--",
+            color=COLOURS.get(name),
+            label=f"{name}: ||x(t) - x(t-T)||",
+        )
     ax.axhline(r["tolerance"], color="tab:blue", lw=0.6, ls=":")
     ax.set_ylabel("error")
     ax.legend(fontsize=7, ncol=2)

@@ -16,7 +16,10 @@ DUFFING = get_plant("duffing")
 @pytest.mark.parametrize(
     ("settings", "field"),
     [
-        (Adaptive(eta=(1.0, -1.0)), "adaptive.eta"),  # lambda^2 - lambda + 1: |arg| = pi/3 < 0.98 pi/2
+        (
+            Adaptive(eta=(1.0, -1.0)),
+            "adaptive.eta",
+        ),  # lambda^2 - lambda + 1: |arg| = pi/3 < 0.98 pi/2
         (Adaptive(eta=(1.0, 2.0, 3.0)), "adaptive.eta"),
         (Adaptive(delta=0.0), "adaptive.delta"),
         (Adaptive(delta=-1.0, switching="tanh"), "adaptive.delta"),

@@ -32,8 +32,14 @@ class _Context:
 def _evaluate(loop, settings, y, delayed_channels, context=None, step=STEP, disturbance=None):
     """(u, S) and the right-hand side at (t, y) with the history slot of t - T set by hand."""
     problem = loop.problem
-    row = loop.params_row(settings, theta=loop.plant.theta, constants=loop.plant.constants,
-                          disturbance=disturbance or Disturbance(), dt=DT, context=context)  # fmt: skip
+    row = loop.params_row(
+        settings,
+        theta=loop.plant.theta,
+        constants=loop.plant.constants,
+        disturbance=disturbance or Disturbance(),
+        dt=DT,
+        context=context,
+    )
     window = history_window(problem, DT)
     past = np.zeros((1, problem.n_channels, window + 1))
     delay_steps = round(loop.period / DT)
@@ -53,8 +59,17 @@ def test_adaptive_law_matches_theorem_1(plant_name, switching):
     plant = get_plant(plant_name)
     period = 2.0  # a short period keeps the history small; the law does not care
     loop = closed_loop(plant, Adaptive, period)
-    settings = Adaptive(eta=(3.0, 2.5), mu=0.7, M=0.4, gamma=(1.0, 2.0, 3.0, 4.0), gamma_k=1.5,
-                        switching=switching, delta=0.3, memory_factor=0.8, t_on=10.0)  # fmt: skip
+    settings = Adaptive(
+        eta=(3.0, 2.5),
+        mu=0.7,
+        M=0.4,
+        gamma=(1.0, 2.0, 3.0, 4.0),
+        gamma_k=1.5,
+        switching=switching,
+        delta=0.3,
+        memory_factor=0.8,
+        t_on=10.0,
+    )
     x, x_d = np.array([0.4, -0.3]), np.array([0.1, 0.2])
     theta_hat, theta_hat_d = np.array([-1.2, 1.1, 0.3, 0.4]), np.array([-1.0, 0.9, 0.2, 0.6])
     k_hat, z = 0.25, np.array([0.05, -0.02])
@@ -68,9 +83,11 @@ def test_adaptive_law_matches_theorem_1(plant_name, switching):
     f_d, big_f_d, g_d = (v[0] for v in evaluate_plant(plant, np.array([t_d]), x_d[None]))
     e = x - x_d
     expected_s = e[1] + 3.0 * z[0] + 2.5 * z[1]
-    sw = {"sgn": np.sign, "sat": lambda s: np.clip(s / 0.3, -1, 1), "tanh": lambda s: np.tanh(s / 0.3)}[
-        switching
-    ](expected_s)
+    sw = {
+        "sgn": np.sign,
+        "sat": lambda s: np.clip(s / 0.3, -1, 1),
+        "tanh": lambda s: np.tanh(s / 0.3),
+    }[switching](expected_s)
     u_eq = -(3.0 * e[0] + 2.5 * e[1] + f - f_d - 0.8 * g_d * u_d) / g
     u_ad = -(big_f @ theta_hat - big_f_d @ theta_hat_d + 2 * k_hat * sw) / g
     u_s = -(0.4 + 0.7) * sw / g
@@ -85,7 +102,9 @@ def test_adaptive_law_matches_theorem_1(plant_name, switching):
     np.testing.assert_allclose(rhs[7:9], e, rtol=1e-12)
 
     # Remark 3 drops M from the switching gain
-    (u_remark3, _), _ = _evaluate(loop, Adaptive(**{**settings.settings(), "remark3": True}), y, delayed)
+    (u_remark3, _), _ = _evaluate(
+        loop, Adaptive(**{**settings.settings(), "remark3": True}), y, delayed
+    )
     assert u_remark3 == pytest.approx(u_eq + u_ad - 0.7 * sw / g, rel=1e-10)
 
 
@@ -119,7 +138,9 @@ def test_linear_law_reads_the_orbit_series():
     rng = np.random.default_rng(3)
     coefficients = rng.normal(size=(2, 2 * 8 + 1)) / np.arange(1, 18)
     orbit = Orbit(period=period, alpha=0.98, coefficients=coefficients, residual=0.0, iterations=0)
-    context = _Context(orbit=orbit, alpha=0.98, nominal_theta=plant.theta, constants=plant.constants)
+    context = _Context(
+        orbit=orbit, alpha=0.98, nominal_theta=plant.theta, constants=plant.constants
+    )
     loop = closed_loop(plant, Linear, period)
     settings = Linear(gains=(2.0, 3.0), t_on=0.0)
     x = np.array([0.4, -0.3])

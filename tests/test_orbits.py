@@ -56,8 +56,14 @@ def test_pyragas_on_the_exact_model_converges_to_the_upo(duffing_search):
     gains = duffing_search.orbits[duffing_search.target_index].cross_check_gains
     dt = duffing_search.dt
     delay = round(orbit.period / dt)
-    solution = run_loop(plant, Pyragas(t_on=0.0, gains=gains), initial_states=orbit(np.array(0.0))[None],
-                        alpha=orbit.alpha, dt=dt, t_end=30 * orbit.period)  # fmt: skip
+    solution = run_loop(
+        plant,
+        Pyragas(t_on=0.0, gains=gains),
+        initial_states=orbit(np.array(0.0))[None],
+        alpha=orbit.alpha,
+        dt=dt,
+        t_end=30 * orbit.period,
+    )
     distance = np.linalg.norm(solution.y[0, :, :2] - orbit(solution.t), axis=1)
     per_period = distance[: 30 * delay].reshape(30, delay).max(axis=1)
     u_per_period = np.abs(solution.aux[0, : 30 * delay, 0]).reshape(30, delay).max(axis=1)
@@ -83,8 +89,15 @@ def test_gyro_singularity_has_its_own_status():
 
     plant = get_plant("gyro")
     # a push towards x1 = pi: the regressor term -psi1^2 tan(x1/2)... repels from 0 only weakly
-    solution = run_loop(plant, OpenLoop(), initial_states=np.array([[3.0, 5.0], [0.15, 0.1]]),
-                        alpha=0.97, dt=0.001, t_end=2.0, period=1.0)  # fmt: skip
+    solution = run_loop(
+        plant,
+        OpenLoop(),
+        initial_states=np.array([[3.0, 5.0], [0.15, 0.1]]),
+        alpha=0.97,
+        dt=0.001,
+        t_end=2.0,
+        period=1.0,
+    )
     assert solution.status[0] == Status.SINGULAR
     assert np.abs(solution.final_state[0, 0]) < math.pi
 

@@ -22,14 +22,37 @@ def test_convergence_time_definition():
 
 def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     out = tmp_path / "sim"
-    argv = ["simulate", "--system", "duffing", "--controllers", "adaptive,linear,pyragas,none",
-            "--t-end", "60", "--out", str(out)]  # fmt: skip
+    argv = [
+        "simulate",
+        "--system",
+        "duffing",
+        "--controllers",
+        "adaptive,linear,pyragas,none",
+        "--t-end",
+        "60",
+        "--out",
+        str(out),
+    ]
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "adjusted from 0.005" in printed and "adaptive" in printed
     frame = pd.read_parquet(out / "timeseries.parquet")
-    for column in ["controller", "t", "x1", "x2", "u", "S", "k_hat", "theta_hat1", "theta_hat4",
-                   "x1_upo", "e1", "e2", "delay_error", "tracking_error"]:  # fmt: skip
+    for column in [
+        "controller",
+        "t",
+        "x1",
+        "x2",
+        "u",
+        "S",
+        "k_hat",
+        "theta_hat1",
+        "theta_hat4",
+        "x1_upo",
+        "e1",
+        "e2",
+        "delay_error",
+        "tracking_error",
+    ]:
         assert column in frame
     assert set(frame["controller"]) == {"adaptive", "linear", "pyragas", "none"}
     metrics = json.loads((out / "metrics.json").read_text())

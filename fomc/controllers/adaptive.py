@@ -1,7 +1,7 @@
 """The adaptive delayed feedback sliding-mode controller (ADFC) of Theorem 1.
 
     e = x(t) - x(t - T),   S = e_n + sum_i eta_i I^a e_i                       (eq. sliding_surface)
-    u = u_eq + u_ad + u_s                                                       (eq. control_input_0)
+    u = u_eq + u_ad + u_s                                                 (eq. control_input_0)
     u_eq = -( sum_i eta_i e_i + f(t,x) - f(t-T,x~) - lambda g(t-T,x~) u(t-T) ) / g(t,x)      (_1)
     u_ad = -( F(t,x)^T theta_hat(t) - F(t-T,x~)^T theta_hat(t-T) + 2 k_hat sw(S) ) / g(t,x)  (_2)
     u_s  = -( (M + mu) sw(S) ) / g(t,x),   or Remark 3: -mu sw(S) / g(t,x)                  (_3)
@@ -94,7 +94,9 @@ class Adaptive(Controller):
             eta=self.eta if self.eta is not None else (4.0,) * plant.n,
             gamma=self.gamma if self.gamma is not None else tuple(paper["gamma"]),
             gamma_k=self.gamma_k if self.gamma_k is not None else float(paper["gamma_k"]),
-            theta_hat0=self.theta_hat0 if self.theta_hat0 is not None else tuple(paper["theta_hat0"]),
+            theta_hat0=self.theta_hat0
+            if self.theta_hat0 is not None
+            else tuple(paper["theta_hat0"]),
             k_hat0=self.k_hat0 if self.k_hat0 is not None else float(paper["k_hat0"]),
         )
 
@@ -117,11 +119,12 @@ class Adaptive(Controller):
         roots, margin = matignon_roots(eta, alpha)
         if margin <= 0:
             raise FomcInputError(
-                "adaptive.eta", eta,
+                "adaptive.eta",
+                eta,
                 f"positive gains whose roots of lambda^n + eta_n lambda^(n-1) + ... + eta_1 have "
                 f"|arg| > alpha pi/2 = {alpha * math.pi / 2:.4g} (Matignon); these have "
                 f"min |arg| = {margin + alpha * math.pi / 2:.4g}",
-            )  # fmt: skip
+            )
         check_vector("adaptive.eta", eta, plant.n, positive=True)  # the paper's eta_i > 0
 
     def encode(self, plant, context) -> dict:
@@ -130,10 +133,15 @@ class Adaptive(Controller):
             "eta": s.eta,
             "gamma": s.gamma,
             "adaptive": (
-                s.mu, s.M, float(SWITCHING[s.switching]), s.delta, 1.0 if s.remark3 else 0.0,
-                s.memory_factor, s.gamma_k,
+                s.mu,
+                s.M,
+                float(SWITCHING[s.switching]),
+                s.delta,
+                1.0 if s.remark3 else 0.0,
+                s.memory_factor,
+                s.gamma_k,
             ),
-        }  # fmt: skip
+        }
 
     def initial_extra(self, plant) -> tuple[float, ...]:
         s = self.resolved(plant)
@@ -183,14 +191,23 @@ class Adaptive(Controller):
             regressor_now = regressor(t, x, c)
             regressor_delayed = regressor(t_delayed, x_delayed, c)
             u_delayed = delayed_input(past, traj, step, delay_steps)
-            u_eq = -(
-                eta_e + known(t, x, c) - known(t_delayed, x_delayed, c)
-                - memory_factor * g_delayed * u_delayed
-            ) / g_now  # fmt: skip
-            u_ad = -(
-                regressor_now.dot(theta_hat) - regressor_delayed.dot(theta_hat_delayed)
-                + 2.0 * k_hat * sw
-            ) / g_now  # fmt: skip
+            u_eq = (
+                -(
+                    eta_e
+                    + known(t, x, c)
+                    - known(t_delayed, x_delayed, c)
+                    - memory_factor * g_delayed * u_delayed
+                )
+                / g_now
+            )
+            u_ad = (
+                -(
+                    regressor_now.dot(theta_hat)
+                    - regressor_delayed.dot(theta_hat_delayed)
+                    + 2.0 * k_hat * sw
+                )
+                / g_now
+            )
             switching_gain = mu + big_m
             if remark3 > 0.5:
                 switching_gain = mu

@@ -27,8 +27,9 @@ import numpy as np
 from fomc.errors import FomcInputError
 
 
-def check_vector(field: str, value: Any, size: int, *, positive: bool = False,
-                 nonnegative: bool = False) -> tuple[float, ...]:  # fmt: skip
+def check_vector(
+    field: str, value: Any, size: int, *, positive: bool = False, nonnegative: bool = False
+) -> tuple[float, ...]:
     """``value`` as a tuple of ``size`` finite floats; names ``field`` in the error otherwise."""
     array = np.atleast_1d(np.asarray(value, dtype=np.float64)) if value is not None else None
     if array is None or array.ndim != 1 or array.shape[0] != size or not np.all(np.isfinite(array)):
@@ -40,8 +41,14 @@ def check_vector(field: str, value: Any, size: int, *, positive: bool = False,
     return tuple(float(v) for v in array)
 
 
-def check_number(field: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
-                 low_open: bool = False) -> float:  # fmt: skip
+def check_number(
+    field: str,
+    value: Any,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+) -> float:
     """``value`` as a float in [low, high] (or (low, high] with ``low_open``)."""
     try:
         number = float(value)

@@ -40,12 +40,23 @@ def linearisation(plant, orbit, t: np.ndarray, theta=None, constants=None) -> np
         up, down = states.copy(), states.copy()
         up[:, i] += step
         down[:, i] -= step
-        partials[:, i] = (drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)) / (2 * step)
+        partials[:, i] = (
+            drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)
+        ) / (2 * step)
     return partials
 
 
-def gain_rule(plant, orbit, *, alpha: float, bandwidth: float = 2.0, divide_by_g: bool = True,
-              gains=None, theta=None, constants=None) -> tuple[tuple[float, ...], float]:  # fmt: skip
+def gain_rule(
+    plant,
+    orbit,
+    *,
+    alpha: float,
+    bandwidth: float = 2.0,
+    divide_by_g: bool = True,
+    gains=None,
+    theta=None,
+    constants=None,
+) -> tuple[tuple[float, ...], float]:
     """The gains (given, or by the rule of the module docstring) and the Matignon margin
     min over the orbit of min |arg eig(A(t) - b g_eff K^T)| - a pi / 2 [rad]."""
     t = np.linspace(0.0, orbit.period, 720, endpoint=False)
@@ -57,7 +68,9 @@ def gain_rule(plant, orbit, *, alpha: float, bandwidth: float = 2.0, divide_by_g
     n = plant.n
     target = [math.comb(n, i) * bandwidth ** (n - i) for i in range(n)]  # c_1 .. c_n
     if gains is None:
-        gains = tuple(float(max(0.0, np.max((partials[:, i] + target[i]) / g_eff))) for i in range(n))
+        gains = tuple(
+            float(max(0.0, np.max((partials[:, i] + target[i]) / g_eff))) for i in range(n)
+        )
     margin = math.inf
     for index in range(t.shape[0]):
         matrix = np.zeros((n, n))
@@ -92,16 +105,27 @@ class Linear(Controller):
 
     def design(self, plant, context) -> tuple[tuple[float, ...], float]:
         """(gains, Matignon margin) for the context's orbit, order and nominal model."""
-        return gain_rule(plant, context.orbit, alpha=context.alpha, bandwidth=self.bandwidth,
-                         divide_by_g=self.divide_by_g, gains=self.gains,
-                         theta=context.nominal_theta, constants=context.constants)  # fmt: skip
+        return gain_rule(
+            plant,
+            context.orbit,
+            alpha=context.alpha,
+            bandwidth=self.bandwidth,
+            divide_by_g=self.divide_by_g,
+            gains=self.gains,
+            theta=context.nominal_theta,
+            constants=context.constants,
+        )
 
     def encode(self, plant, context) -> dict:
         if context is None or getattr(context, "orbit", None) is None:
-            raise FomcInputError("linear", "no orbit", "a target UPO (the linear controller needs it)")
+            raise FomcInputError(
+                "linear", "no orbit", "a target UPO (the linear controller needs it)"
+            )
         orbit = context.orbit
         if orbit.harmonics > MAX_HARMONICS:
-            raise FomcInputError("harmonics", orbit.harmonics, f"at most {MAX_HARMONICS} for linear")
+            raise FomcInputError(
+                "harmonics", orbit.harmonics, f"at most {MAX_HARMONICS} for linear"
+            )
         gains, _ = self.design(plant, context)
         padded = np.zeros((plant.n, 2 * MAX_HARMONICS + 1))
         h = orbit.harmonics
@@ -117,7 +141,11 @@ class Linear(Controller):
     @classmethod
     def build_law(cls, plant, loop) -> Callable:
         n = plant.n
-        gains_at, at, orbit_at = loop.offsets["gains"], loop.offsets["linear"], loop.offsets["orbit"]
+        gains_at, at, orbit_at = (
+            loop.offsets["gains"],
+            loop.offsets["linear"],
+            loop.offsets["orbit"],
+        )
         width = 2 * MAX_HARMONICS + 1
         constants, _, _, _ = loop.readers()
         gain = plant.gain
@@ -136,7 +164,10 @@ class Linear(Controller):
                 ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
                 for i in ti.static(range(n)):
                     base = orbit_at + i * width
-                    value[i] += params[traj, base + 1 + k] * ck + params[traj, base + 1 + MAX_HARMONICS + k] * sk
+                    value[i] += (
+                        params[traj, base + 1 + k] * ck
+                        + params[traj, base + 1 + MAX_HARMONICS + k] * sk
+                    )
             return value
 
         @ti.func

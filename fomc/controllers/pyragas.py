@@ -54,7 +54,9 @@ class Pyragas(Controller):
             feedback = 0.0
             for i in ti.static(range(n)):
                 x[i] = y[i]
-                feedback += params[traj, gains_at + i] * (y[i] - delayed(past, traj, step, delay_steps, i))
+                feedback += params[traj, gains_at + i] * (
+                    y[i] - delayed(past, traj, step, delay_steps, i)
+                )
             u = -feedback
             if params[traj, flag_at] > 0.5:
                 u = u / gain(t, x, constants(traj, params))

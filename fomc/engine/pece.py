@@ -70,7 +70,9 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                 past[traj, n_state + j, slot] = signals[j]
 
     @ti.func
-    def save(saved: ti.template(), saved_aux: ti.template(), past: ti.template(), traj, row, y, slot):
+    def save(
+        saved: ti.template(), saved_aux: ti.template(), past: ti.template(), traj, row, y, slot
+    ):
         for i in ti.static(range(n_state)):
             saved[traj, row, i] = y[i]
         for j in ti.static(range(n_aux)):
@@ -151,8 +153,15 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                             f_new = rhs(t, y, traj, step, params, past)
                             record(memory_state, memory_coefficients, traj, step, f_new)
                             if step % save_every == 0:
-                                save(saved, saved_aux, past, traj, step // save_every, y,
-                                     step % window)
+                                save(
+                                    saved,
+                                    saved_aux,
+                                    past,
+                                    traj,
+                                    step // save_every,
+                                    y,
+                                    step % window,
+                                )
                             completed = step
                 for i in ti.static(range(n_state)):
                     final_state[traj, i] = y[i]

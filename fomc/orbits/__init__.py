@@ -1,4 +1,4 @@
-"""Unstable periodic orbits: harmonic balance on the Weyl form, the search over starts, the checks."""
+"""Unstable periodic orbits: harmonic balance on the Weyl form, the search, the checks."""
 
 from fomc.orbits.harmonic_balance import Orbit, solve_harmonic_balance
 from fomc.orbits.search import FoundOrbit, OrbitSearch, find_orbits

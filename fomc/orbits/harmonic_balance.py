@@ -23,7 +23,7 @@ import numpy as np
 
 from fomc.plants.base import Plant, drift
 
-#: real coefficient vector of x1: [a0, a1..aH, b1..bH], x1 = a0 + sum a_k cos(k w0 t) + b_k sin(k w0 t)
+# real coefficients of x1: [a0, a1..aH, b1..bH], x1 = a0 + sum a_k cos(k w0 t) + b_k sin(k w0 t)
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,9 @@ class Orbit:
         """The largest p with only harmonics that are multiples of p: minimal period T / p."""
         h = self.harmonics
         power = self.coefficients[:, 1 : h + 1] ** 2 + self.coefficients[:, h + 1 :] ** 2
-        active = np.flatnonzero(np.max(power, axis=0) > tolerance**2 * max(np.max(power), 1e-300)) + 1
+        active = (
+            np.flatnonzero(np.max(power, axis=0) > tolerance**2 * max(np.max(power), 1e-300)) + 1
+        )
         if active.size == 0:
             return 1
         return int(np.gcd.reduce(active))
@@ -122,10 +124,13 @@ def state_coefficients(x1: np.ndarray, period: float, alpha: float, n: int) -> n
         # a cos(wt+s) + b sin(wt+s) = (a cos s + b sin s) cos wt + (b cos s - a sin s) sin wt
         rows.append(
             np.concatenate(
-                [[0.0], scale * (a * np.cos(shift) + b * np.sin(shift)),
-                 scale * (b * np.cos(shift) - a * np.sin(shift))]
+                [
+                    [0.0],
+                    scale * (a * np.cos(shift) + b * np.sin(shift)),
+                    scale * (b * np.cos(shift) - a * np.sin(shift)),
+                ]
             )
-        )  # fmt: skip
+        )
     return np.vstack(rows)
 
 
@@ -173,17 +178,21 @@ def solve_harmonic_balance(
         scale = max(1.0, float(np.max(np.abs(states))))
         if norm <= tolerance * scale:
             return Orbit(
-                period=float(period), alpha=float(alpha),
+                period=float(period),
+                alpha=float(alpha),
                 coefficients=state_coefficients(coefficients, period, alpha, n),
-                residual=norm, iterations=iteration - 1,
-            )  # fmt: skip
+                residual=norm,
+                iterations=iteration - 1,
+            )
         sensitivity = operators[n].copy()
         for i in range(n):
             step = 1e-6 * np.maximum(1.0, np.abs(states[:, i]))
             up, down = states.copy(), states.copy()
             up[:, i] += step
             down[:, i] -= step
-            partial = (drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)) / (2 * step)
+            partial = (
+                drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)
+            ) / (2 * step)
             sensitivity -= partial[:, None] * operators[i]
         jacobian = projection @ sensitivity
         try:

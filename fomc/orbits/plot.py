@@ -26,8 +26,11 @@ def plot_orbits(search, path: Path) -> Path:
     series.set_ylabel("x1")
     for ax in (phase, series):
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{search.plant}: period-{search.period:.4g} orbits at alpha = {search.alpha:g} "
-                 f"(harmonic balance, {search.harmonics} harmonics)", fontsize=10)  # fmt: skip
+    fig.suptitle(
+        f"{search.plant}: period-{search.period:.4g} orbits at alpha = {search.alpha:g} "
+        f"(harmonic balance, {search.harmonics} harmonics)",
+        fontsize=10,
+    )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

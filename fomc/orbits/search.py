@@ -96,9 +96,10 @@ class OrbitSearch:
     def target(self) -> Orbit:
         if self.target_index is None:
             raise FomcInputError(
-                "upo", "no unstable period-T orbit found",
+                "upo",
+                "no unstable period-T orbit found",
                 "a plant and period with an unstable orbit (try more harmonics or starts)",
-            )  # fmt: skip
+            )
         return self.orbits[self.target_index].orbit
 
     def to_dict(self) -> dict:
@@ -124,7 +125,8 @@ class OrbitSearch:
         for index, found in enumerate(self.orbits):
             mark = "*" if index == self.target_index else " "
             lines.append(
-                f"{mark}{index:2d}  {found.orbit.coefficients[0, 0]:+8.4f}  {found.amplitude:9.4f}  "
+                f"{mark}{index:2d}  {found.orbit.coefficients[0, 0]:+8.4f}  "
+                f"{found.amplitude:9.4f}  "
                 f"{found.minimal_period:10.4f}  {found.orbit.residual:8.1e}   "
                 f"{found.first_period_distance:9.2e} -> {found.last_period_distance:9.2e}      "
                 f"{found.shadow_distance:7.3f}   {'yes' if found.unstable else 'no ':3s}     "
@@ -148,14 +150,18 @@ def _cache_path(key: dict) -> Path:
 def _same_orbit(a: Orbit, b: Orbit, shifts: np.ndarray, tolerance: float = 1e-6) -> bool:
     t = np.linspace(0.0, a.period, 256, endpoint=False)
     base = a(t)
-    return any(np.max(np.abs(base - b(t + s))) < tolerance * max(1.0, a.amplitude()) for s in shifts)
+    return any(
+        np.max(np.abs(base - b(t + s))) < tolerance * max(1.0, a.amplitude()) for s in shifts
+    )
 
 
 def _distance_per_period(y: np.ndarray, reference: np.ndarray, per_period: int) -> np.ndarray:
     """(B, P): max over each whole period of ||y - reference||_2."""
     distance = np.linalg.norm(y - reference, axis=-1)
     periods = distance.shape[1] // per_period
-    return distance[:, : periods * per_period].reshape(distance.shape[0], periods, per_period).max(2)
+    return (
+        distance[:, : periods * per_period].reshape(distance.shape[0], periods, per_period).max(2)
+    )
 
 
 def find_orbits(
@@ -184,11 +190,20 @@ def find_orbits(
     if not (isinstance(harmonics, int) and 4 <= harmonics <= 256):
         raise FomcInputError("harmonics", harmonics, "an integer in [4, 256]")
     key = {
-        "plant": plant.name, "alpha": alpha, "period": period, "theta": theta,
-        "constants": constants, "harmonics": harmonics, "dt": dt, "starts": starts, "seed": seed,
-        "check_periods": check_periods, "growth": growth, "version": SEARCH_VERSION,
+        "plant": plant.name,
+        "alpha": alpha,
+        "period": period,
+        "theta": theta,
+        "constants": constants,
+        "harmonics": harmonics,
+        "dt": dt,
+        "starts": starts,
+        "seed": seed,
+        "check_periods": check_periods,
+        "growth": growth,
+        "version": SEARCH_VERSION,
         "cross_check_periods": cross_check_periods,
-    }  # fmt: skip
+    }
     path = _cache_path(key)
     if use_cache and path.exists():
         cached = OrbitSearch.from_dict(json.loads(path.read_text()))
@@ -204,9 +219,15 @@ def find_orbits(
     x0[0] = plant.initial_state
     windows = 12
     open_loop = run_loop(
-        plant, OpenLoop(), initial_states=x0, alpha=alpha, dt=dt_used,
-        t_end=(windows + 4) * period, theta=theta, constants=constants,
-    )  # fmt: skip
+        plant,
+        OpenLoop(),
+        initial_states=x0,
+        alpha=alpha,
+        dt=dt_used,
+        t_end=(windows + 4) * period,
+        theta=theta,
+        constants=constants,
+    )
     guesses = []
     for b in range(open_runs):
         if open_loop.status[b] != 0:
@@ -226,7 +247,9 @@ def find_orbits(
     shifts = np.arange(round(period / forcing)) * forcing if forcing else np.zeros(1)
     orbits: list[Orbit] = []
     for guess in guesses:
-        orbit = solve_harmonic_balance(plant, guess, period=period, alpha=alpha, theta=theta, constants=constants)
+        orbit = solve_harmonic_balance(
+            plant, guess, period=period, alpha=alpha, theta=theta, constants=constants
+        )
         if orbit is not None and not any(_same_orbit(orbit, o, shifts) for o in orbits):
             orbits.append(orbit)
     orbits.sort(key=lambda o: (o.amplitude(), o.coefficients[0, 0]))
@@ -237,37 +260,66 @@ def find_orbits(
         grid = np.arange(check_periods * delay_steps + 1) * dt_used
         start_states = np.array([o(np.array(0.0)) for o in orbits])
         check = run_loop(
-            plant, OpenLoop(), initial_states=start_states, alpha=alpha, dt=dt_used,
-            t_end=check_periods * period, theta=theta, constants=constants,
-        )  # fmt: skip
+            plant,
+            OpenLoop(),
+            initial_states=start_states,
+            alpha=alpha,
+            dt=dt_used,
+            t_end=check_periods * period,
+            theta=theta,
+            constants=constants,
+        )
         open_t = open_loop.t
         for index, orbit in enumerate(orbits):
-            distance = _distance_per_period(check.y[index : index + 1], orbit(grid)[None], delay_steps)[0]
+            distance = _distance_per_period(
+                check.y[index : index + 1], orbit(grid)[None], delay_steps
+            )[0]
             first, last = float(distance[0]), float(np.nan_to_num(distance[-1], nan=np.inf))
             reference = orbit(open_t)[None]
             shadow = _distance_per_period(open_loop.y, reference, delay_steps)[:, 2:]
             found.append(
                 FoundOrbit(
                     orbit=orbit,
-                    unstable=bool(last > 1e-6 and (last > growth * first or last > 0.1 * orbit.amplitude())),
+                    unstable=bool(
+                        last > 1e-6 and (last > growth * first or last > 0.1 * orbit.amplitude())
+                    ),
                     first_period_distance=first,
                     last_period_distance=last,
-                    shadow_distance=float(np.nanmin(shadow)) if np.isfinite(shadow).any() else np.inf,
+                    shadow_distance=float(np.nanmin(shadow))
+                    if np.isfinite(shadow).any()
+                    else np.inf,
                     amplitude=orbit.amplitude(),
                     minimal_period=period / orbit.minimal_period_divisor(),
-                    **dict(zip(
-                        ("cross_check_distance", "cross_check_control", "cross_check_gains"),
-                        _cross_check(plant, orbit, alpha=alpha, dt=dt_used, theta=theta,
-                                     constants=constants, periods=cross_check_periods),
-                        strict=True,
-                    )),
+                    **dict(
+                        zip(
+                            ("cross_check_distance", "cross_check_control", "cross_check_gains"),
+                            _cross_check(
+                                plant,
+                                orbit,
+                                alpha=alpha,
+                                dt=dt_used,
+                                theta=theta,
+                                constants=constants,
+                                periods=cross_check_periods,
+                            ),
+                            strict=True,
+                        )
+                    ),
                 )
-            )  # fmt: skip
+            )
     search = OrbitSearch(
-        plant=plant.name, alpha=alpha, period=period, theta=theta, constants=constants,
-        harmonics=harmonics, orbits=tuple(found), rule=rule, target_index=None,
-        dt=dt_used, starts=len(guesses),
-    )  # fmt: skip
+        plant=plant.name,
+        alpha=alpha,
+        period=period,
+        theta=theta,
+        constants=constants,
+        harmonics=harmonics,
+        orbits=tuple(found),
+        rule=rule,
+        target_index=None,
+        dt=dt_used,
+        starts=len(guesses),
+    )
     search = _with_rule(search, rule)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -285,7 +337,7 @@ def _check_rule(rule: str) -> None:
 
 def _with_rule(search: OrbitSearch, rule: str) -> OrbitSearch:
     """The search with ``target_index`` chosen by ``rule`` among the unstable orbits; orbits that
-    the delayed-feedback cross-check confirms are preferred (the ones a T-only controller can hold)."""
+    the delayed-feedback cross-check confirms are preferred (a T-only controller can hold them)."""
     from dataclasses import replace
 
     unstable = [i for i, o in enumerate(search.orbits) if o.unstable]
@@ -313,23 +365,34 @@ def _cross_check(plant: Plant, orbit: Orbit, *, alpha, dt, theta, constants, per
     """Pyragas loops (exact model, no disturbance, on from t = 0) started on x*(0), one per gain
     pair of ``CROSS_CHECK_GAINS`` (in one batch); the best distance to x* over the last period,
     the max |u| there, and the gains that gave it."""
-    from fomc.engine import solve
     from fomc.closed_loop import closed_loop
     from fomc.controllers.pyragas import Pyragas
     from fomc.disturbance import Disturbance
+    from fomc.engine import solve
 
     loop = closed_loop(plant, Pyragas, orbit.period)
     rows, initial = [], []
     for gains in CROSS_CHECK_GAINS:
         settings = Pyragas(t_on=0.0, gains=(*(0.0,) * (plant.n - 2), *gains))
-        rows.append(loop.params_row(settings, theta=theta, constants=constants,
-                                    disturbance=Disturbance(), dt=dt))  # fmt: skip
+        rows.append(
+            loop.params_row(
+                settings, theta=theta, constants=constants, disturbance=Disturbance(), dt=dt
+            )
+        )
         initial.append(loop.initial_state(settings, orbit(np.array(0.0))))
-    solution = solve(loop.problem, np.array(initial), np.array(rows), alpha=alpha, dt=dt,
-                     t_end=periods * orbit.period)  # fmt: skip
+    solution = solve(
+        loop.problem,
+        np.array(initial),
+        np.array(rows),
+        alpha=alpha,
+        dt=dt,
+        t_end=periods * orbit.period,
+    )
     delay_steps = round(orbit.period / dt)
     last = slice(solution.y.shape[1] - delay_steps - 1, solution.y.shape[1])
-    distance = np.linalg.norm(solution.y[:, last, : plant.n] - orbit(solution.t[last])[None], axis=2)
+    distance = np.linalg.norm(
+        solution.y[:, last, : plant.n] - orbit(solution.t[last])[None], axis=2
+    )
     worst = np.nan_to_num(np.nanmax(distance, axis=1), nan=np.inf)
     best = int(np.argmin(worst))
     control = float(np.nanmax(np.abs(solution.aux[best, last, 0])))

@@ -14,7 +14,8 @@ engine, the harmonic-balance orbit search, the gain rule of the linear controlle
    ``ti.Vector(len(constants))``, ``t`` the time [s].
 3. ``period``: the UPO period T [s]; ``alpha``: the default order; ``initial_state``: x(0).
 4. ``forcing_constant``: the name of the constant that is the forcing's angular frequency (the
-   orbit search uses the forcing period's symmetry). Optionally ``admissible(x) -> i32``: 0 while the state is in the model's domain, else a
+   orbit search uses the forcing period's symmetry). Optionally ``admissible(x) -> i32``: 0
+   while the state is in the model's domain, else a
    :class:`~fomc.engine.status.Status` code >= 16 (the Gyro's regressor is singular at |x1| = pi).
 5. ``paper``: the paper's choices for this plant (theta_hat(0), k_hat(0), gamma, gamma_k,
    disturbance), the defaults of ``fomc simulate``; ``scenarios``: named overrides of
@@ -149,7 +150,7 @@ def evaluate_plant(
 def drift(
     plant: Plant, t: np.ndarray, x: np.ndarray, theta: Any = None, constants: Any = None
 ) -> np.ndarray:
-    """The uncontrolled, undisturbed right side of D^a x_n: f(t, x) + F(t, x)^T theta, shape (N,)."""
+    """The uncontrolled, undisturbed right side of D^a x_n: f + F^T theta, shape (N,)."""
     f, big_f, _ = evaluate_plant(plant, t, x, constants)
     theta = np.asarray(plant.theta if theta is None else theta, dtype=np.float64)
     return f + big_f @ theta

@@ -1,4 +1,4 @@
-"""The fractional-order Duffing oscillator of the paper (Section "FO Duffing System", eq. duffing_2).
+"""The fractional-order Duffing oscillator of the paper (Section "FO Duffing System", duffing_2).
 
     D^a x1 = x2
     D^a x2 = F(t, x)^T theta + d(t) + g(t, x) u,   F = [-x1, -x1^3, -x2, cos(w t)],   f = 0,
@@ -56,7 +56,9 @@ DUFFING = Plant(
         "t_on_periods": 4,
     },
     scenarios={
-        "paper": Scenario("paper", 0.98, 2.0 * math.pi, (1.0,), "the controlled equations, a = 0.98"),
+        "paper": Scenario(
+            "paper", 0.98, 2.0 * math.pi, (1.0,), "the controlled equations, a = 0.98"
+        ),
         "chaos-statement": Scenario(
             "chaos-statement", 0.96, 2.0 * math.pi, (1.0,), "the order of the chaos claim, a = 0.96"
         ),

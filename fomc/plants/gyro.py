@@ -76,7 +76,10 @@ GYRO = Plant(
     },
     scenarios={
         "paper": Scenario(
-            "paper", 0.97, 4.0 * math.pi, (35.5, 25.0),
+            "paper",
+            0.97,
+            4.0 * math.pi,
+            (35.5, 25.0),
             "as printed: omega = 25, T = 4 pi (text), a = 0.97 (controlled equations)",
         ),
     },

@@ -16,3 +16,5 @@ $fomc simulate --system duffing $v --set adaptive.remark3=true --out reports/pap
 $fomc simulate --system duffing $v --set adaptive.t_on=37.69911184307752 --out reports/paper/duffing-variants/t_on-6T
 $fomc simulate --system duffing --controllers linear,pyragas --t-end 150 --save-every 50 --no-plot --no-disturbance --out reports/paper/duffing-variants/no-disturbance-linear
 $fomc upo --system duffing --out reports/paper/duffing-upo
+$fomc simulate --system gyro --controllers adaptive,none --t-end 100 --harmonics 64 --out reports/paper/gyro
+$fomc upo --system gyro --harmonics 64 --out reports/paper/gyro-upo || true   # exit 1: no unstable orbit

@@ -97,16 +97,18 @@ def forcing_period(plant: Plant, constants: Sequence[float], period: float | Non
     return float(plant.period)
 
 
-def _grid(period: float, dt: float, min_per_period: int = 16) -> tuple[float, int, int]:
-    """``(dt_used, steps_per_period, save_every)``: dt_used puts t = k T_f on the grid and
-    ``save_every`` (a divisor of steps_per_period) keeps >= ``min_per_period`` samples a period."""
+def _grid(period: float, dt: float, per_period: int = 16) -> tuple[float, int, int]:
+    """``(dt_used, steps_per_period, save_every)``: dt_used puts t = k T_f on the grid (a whole
+    number of steps a period, a multiple of ``per_period`` when that changes dt by <= 3 %) and
+    ``save_every`` (a divisor of steps_per_period) keeps about ``per_period`` samples a period."""
     dt = _finite("dt", dt)
     if dt <= 0:
         raise FomcInputError("dt", dt, "a number > 0")
     steps = max(1, round(period / dt))
-    limit = max(1, steps // min_per_period)
-    save_every = max(d for d in range(1, limit + 1) if steps % d == 0)
-    return period / steps, steps, save_every
+    if steps >= 16 * per_period:
+        steps = per_period * round(steps / per_period)
+        return period / steps, steps, steps // per_period
+    return period / steps, steps, 1
 
 
 def _open_loop(plant: Plant):
@@ -186,19 +188,23 @@ def _correlation(x: np.ndarray, y: np.ndarray) -> float:
 # ------------------------------------------------------------------------- Poincare sections
 
 
-def section_period(points: np.ndarray, *, max_period: int = 12, tolerance: float = 0.01) -> int | None:
-    """The least p <= ``max_period`` with |P_{k+p} - P_k| <= ``tolerance`` x (the section's size,
-    at least 1e-6) for every k in the last half of ``points`` (K, dim); None when none does."""
+def section_period(
+    points: Any, *, max_period: int = 12, tolerance: float = 0.01, atol: float = 1e-4
+) -> int | None:
+    """The least p <= ``max_period`` with |P_{k+p} - P_k| <= max(``tolerance`` x the section's
+    size, ``atol``) for every k in the last half of ``points`` (K, dim); None when none does.
+
+    The absolute floor ``atol`` makes a section that has shrunk to a point (an equilibrium, or a
+    tiny period-1 orbit, approached at the slow algebraic rate of fractional systems) period 1."""
     points = np.asarray(points, dtype=np.float64)
     if points.ndim == 1:
         points = points[:, None]
     tail = points[points.shape[0] // 2 :]
-    size = max(float(np.max(np.ptp(points, axis=0))), 1e-6)
+    allowed = max(tolerance * float(np.max(np.ptp(points, axis=0))), atol)
     for p in range(1, max_period + 1):
         if tail.shape[0] < 2 * p + 2:
             return None
-        gap = np.max(np.abs(tail[p:] - tail[:-p]))
-        if gap <= tolerance * size:
+        if np.max(np.abs(tail[p:] - tail[:-p])) <= allowed:
             return p
     return None
 
@@ -279,6 +285,7 @@ class ChaosVerdict:
     k_values: tuple[float, ...]  # per trajectory
     k_samples: int
     k_sample_interval: float  # [s]
+    oscillation_period: float  # mean period of x1 after the transient (x2 sign changes) [s]
     section_period: int | None  # p of a period-p orbit of the stroboscopic map, None if none
     x1_range: tuple[float, float]  # after the transient
     status_counts: dict[str, int]
@@ -318,10 +325,9 @@ def chaos_test(
     t_end: float = 600.0,
     transient: float = 300.0,
     separation: float = 1e-8,
-    pairs: int = 5,
+    pairs: int = 3,
     period: float | None = None,
     saturation: float = 0.1,
-    min_samples: int = 400,
     lyapunov_threshold: float = 0.01,
     min_growth: float = 5.0,
     k_threshold: float = 0.5,
@@ -375,12 +381,14 @@ def chaos_test(
     t, x = solution.t, solution.y[:, :, : plant.n]
     counts = solution.status_counts()
     base = dict(
-        system=plant.name, alpha=alpha, constants=dict(zip(plant.constant_names, constants)),
-        theta=dict(zip(plant.theta_names, theta)), initial_state=tuple(float(v) for v in x0),
+        system=plant.name, alpha=alpha,
+        constants=dict(zip(plant.constant_names, constants, strict=True)),
+        theta=dict(zip(plant.theta_names, theta, strict=True)),
+        initial_state=tuple(float(v) for v in x0),
         dt=dt_used, t_end=float(solution.t_end), transient=transient, forcing_period=t_f,
         status_counts=counts,
         settings=dict(
-            separation=separation, pairs=pairs, saturation=saturation, min_samples=min_samples,
+            separation=separation, pairs=pairs, saturation=saturation,
             lyapunov_threshold=lyapunov_threshold, min_growth=min_growth, k_threshold=k_threshold,
             max_period=max_period, period_tolerance=period_tolerance, save_every=save_every,
         ),
@@ -389,15 +397,16 @@ def chaos_test(
     if solution.status[0] != Status.OK:
         stopped = float(solution.steps_completed[0] * dt_used)
         code = describe(int(solution.status[0]))
+        meaning = Status[code].message if code in Status.__members__ else "a problem-specific code"
         return ChaosVerdict(
             **base, chaotic=False, verdict="stopped",
             reason=(
-                f"the trajectory stopped at t = {stopped:.4g} s with status {code} "
-                f"({Status(int(solution.status[0])).message if code in Status.__members__ else code})"
-                f": no verdict"
+                f"the trajectory stopped at t = {stopped:.4g} s with status {code} ({meaning}): "
+                f"no verdict"
             ),
             lyapunov=nan, lyapunov_spread=nan, lyapunov_slopes=(), lyapunov_growth=nan,
             saturation_time=nan, k=nan, k_values=(), k_samples=0, k_sample_interval=nan,
+            oscillation_period=nan,
             section_period=None, x1_range=(nan, nan), stopped_at=stopped,
         )  # fmt: skip
 
@@ -413,18 +422,13 @@ def chaos_test(
     first = math.ceil((transient - 1e-9) / t_f) * per_period
     section = x[0, first::per_period]
     p = section_period(section, max_period=max_period, tolerance=period_tolerance)
-    n_periods = section.shape[0]
-    # the coarsest sampling, a whole fraction of T_f, that gives min_samples points
-    fraction = next(
-        (f for f in range(1, per_period + 1) if per_period % f == 0 and n_periods * f >= min_samples),
-        per_period,
-    )
-    stride = per_period // fraction
-    k_values = [
-        zero_one_test(x[b, first::stride, 0]).k for b in np.nonzero(ok)[0]
-    ]
+    # the 0-1 series: x1 every quarter of the mean oscillation period (from the sign changes of
+    # x2), as a whole fraction or multiple of T_f: finer sampling is oversampling and drives K to 0
+    oscillation = _oscillation_period(t[first:], x[0, first:, plant.n - 1 if plant.n > 1 else 0])
+    stride = _stride(oscillation / 4, t_f, per_period)
+    k_values = [zero_one_test(x[b, first::stride, 0]).k for b in np.nonzero(ok)[0]]
     k = float(np.median(k_values))
-    x1_tail = x[0, tail, 0]
+    x1_low, x1_high = float(np.min(x[0, tail, 0])), float(np.max(x[0, tail, 0]))
     sampled = x[0, first::stride, 0].size
 
     lyap_positive = fit.slope > lyapunov_threshold and fit.growth >= min_growth
@@ -441,7 +445,10 @@ def chaos_test(
         )
     elif p is not None:
         verdict = "periodic"
-        reason = f"trajectory settles on a period-{p} orbit (section at T_f = {t_f:.4g} s): {numbers}"
+        reason = (
+            f"trajectory settles on a period-{p} orbit (section at T_f = {t_f:.4g} s, x1 in "
+            f"[{x1_low:.3g}, {x1_high:.3g}] after the transient): {numbers}"
+        )
     elif lyap_positive and k_chaotic:
         verdict = "chaotic"
         reason = (
@@ -464,10 +471,412 @@ def chaos_test(
         **base, chaotic=verdict == "chaotic", verdict=verdict, reason=reason,
         lyapunov=fit.slope, lyapunov_spread=fit.spread, lyapunov_slopes=fit.slopes,
         lyapunov_growth=fit.growth, saturation_time=fit.window_end, k=k,
-        k_values=tuple(k_values), k_samples=sampled, k_sample_interval=stride * save_every * dt_used,
-        section_period=p, x1_range=(float(x1_tail.min()), float(x1_tail.max())), stopped_at=None,
+        k_values=tuple(k_values), k_samples=sampled,
+        k_sample_interval=stride * save_every * dt_used, oscillation_period=oscillation,
+        section_period=p, x1_range=(x1_low, x1_high), stopped_at=None,
     )  # fmt: skip
+
+
+def _oscillation_period(t: np.ndarray, velocity: np.ndarray) -> float:
+    """Twice the mean time between sign changes of ``velocity`` (nan when it has < 2)."""
+    signs = np.signbit(velocity - 0.0)
+    changes = np.nonzero(signs[1:] != signs[:-1])[0]
+    if changes.size < 2:
+        return float("nan")
+    return 2.0 * float(t[changes[-1]] - t[changes[0]]) / (changes.size - 1)
+
+
+def _stride(interval: float, t_f: float, per_period: int) -> int:
+    """Saved samples per 0-1 sample: ``interval`` as T_f / m (m a divisor of per_period, nearest
+    in ratio) when shorter than T_f, else as a whole number of periods."""
+    if not math.isfinite(interval):
+        return per_period
+    if interval >= t_f:
+        return per_period * max(1, round(interval / t_f))
+    divisors = [m for m in range(1, per_period + 1) if per_period % m == 0]
+    m = min(divisors, key=lambda d: abs(math.log(d * interval / t_f)))
+    return per_period // m
 
 
 def _pm(value: float, spread: float) -> str:
     return f"{value:.3g} ± {spread:.2g}"
+
+
+# ----------------------------------------------------------------------------- bifurcation
+
+
+@dataclass(frozen=True)
+class BifurcationResult:
+    """x1 sampled stroboscopically, x1(t_k), t_k = k T_f(value) in [transient, t_end], for each
+    parameter value (and each initial state): ``samples`` (values, initial states, points), NaN
+    where a trajectory stopped or had no sample."""
+
+    system: str
+    parameter: str
+    values: np.ndarray  # (V,)
+    alpha: float | None  # None when the parameter is alpha
+    constants: dict[str, float]
+    theta: dict[str, float]
+    initial_states: np.ndarray  # (I, n)
+    samples: np.ndarray  # (V, I, P) x1 at the section times
+    times: np.ndarray  # (V, P) section times [s], NaN-padded
+    forcing_periods: np.ndarray  # (V,)
+    status: tuple[tuple[str, ...], ...]  # (V, I) status names
+    transient: float
+    t_end: float
+    dt: float
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.samples.shape
+
+    def to_pandas(self) -> pd.DataFrame:
+        """Long table: parameter value, initial state index, section index k, t, x1, status."""
+        n_values, n_initial, n_points = self.samples.shape
+        value = np.repeat(self.values, n_initial * n_points)
+        initial = np.tile(np.repeat(np.arange(n_initial), n_points), n_values)
+        k = np.tile(np.arange(n_points), n_values * n_initial)
+        t = np.repeat(self.times, n_initial, axis=0).ravel()
+        status = np.repeat(np.array(self.status, dtype=object).ravel(), n_points)
+        frame = pd.DataFrame({
+            self.parameter: value, "initial": initial, "k": k, "t": t,
+            "x1": self.samples.ravel(), "status": status,
+        })  # fmt: skip
+        return frame[np.isfinite(frame["t"])].reset_index(drop=True)
+
+    def to_csv(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.to_pandas().to_csv(path, index=False)
+        return path
+
+    def plot(self, path: str | Path, *, title: str | None = None) -> Path:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        figure, axes = plt.subplots(figsize=(9, 5), constrained_layout=True)
+        n_values, n_initial, n_points = self.samples.shape
+        for i in range(n_initial):
+            xs = np.repeat(self.values, n_points)
+            axes.plot(xs, self.samples[:, i, :].ravel(), ".", color=f"C{i}" if i else "k",
+                      markersize=1.5, linestyle="none")  # fmt: skip
+        stopped = [v for v, row in zip(self.values, self.status, strict=True)
+                   if any(s != "OK" for s in row)]  # fmt: skip
+        if stopped:
+            low = np.nanmin(self.samples) if np.isfinite(self.samples).any() else 0.0
+            axes.plot(stopped, [low] * len(stopped), "x", color="C3", markersize=4,
+                      label="a trajectory stopped (e.g. SINGULAR)")  # fmt: skip
+            axes.legend(loc="best", fontsize=8)
+        fixed = ", ".join(f"{k} = {v:g}" for k, v in self.constants.items() if k != self.parameter)
+        order = "alpha varies" if self.alpha is None else f"alpha = {self.alpha:g}"
+        axes.set(
+            xlabel=self.parameter, ylabel="x1(k T_f)",
+            title=title or (
+                f"{self.system}: stroboscopic x1 after t = {self.transient:g} s ({order}, {fixed})"
+            ),
+        )  # fmt: skip
+        figure.savefig(path, dpi=150)
+        plt.close(figure)
+        return path
+
+
+def parameter_names(plant: Plant) -> tuple[str, ...]:
+    """What :func:`bifurcation` (and ``--set``/``--sweep``) may vary: constants, theta, alpha."""
+    return (*plant.constant_names, *plant.theta_names, "alpha")
+
+
+def bifurcation(
+    plant: Plant,
+    parameter: str,
+    values: Any,
+    *,
+    alpha: float,
+    constants: Any = None,
+    theta: Any = None,
+    initial_state: Any = None,
+    dt: float = 0.005,
+    t_end: float = 400.0,
+    transient: float = 250.0,
+    period: float | None = None,
+    max_points: int = 100,
+) -> BifurcationResult:
+    """Stroboscopic bifurcation diagram of x1 against ``parameter`` (a constant, a theta entry, or
+    "alpha"), sampled at each value's forcing period after ``transient``; the last ``max_points``
+    section points are kept. All values (x all initial states, (I, n) or (n,)) run in one batch,
+    from t = 0; alpha cannot vary within a batch, so an alpha sweep runs one batch per value."""
+    names = parameter_names(plant)
+    if parameter not in names:
+        raise FomcInputError("parameter", parameter, ", ".join(names))
+    values = np.array(values, dtype=np.float64, ndmin=1)
+    if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
+        raise FomcInputError("values", values.tolist(), "one or more finite numbers")
+    constants = _named_values("constants", plant.constant_names, plant.constants, constants)
+    theta = _named_values("theta", plant.theta_names, plant.theta, theta)
+    x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
+    x0 = np.atleast_2d(x0)
+    if x0.shape[1] != plant.n or not np.all(np.isfinite(x0)):
+        raise FomcInputError("initial_state", initial_state, f"rows of {plant.n} finite numbers")
+    t_end, transient = _finite("t_end", t_end), _finite("transient", transient)
+    if not 0 <= transient < t_end:
+        raise FomcInputError("transient", transient, f"0 <= transient < t_end = {t_end}")
+    if parameter == "alpha":
+        if not np.all((values > 0) & (values <= 1)):
+            raise FomcInputError("alpha", values.tolist(), "values in 0 < alpha <= 1")
+    else:
+        alpha = _finite("alpha", alpha)
+        if not 0 < alpha <= 1:
+            raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
+    const_rows = np.tile(constants, (values.size, 1))
+    theta_rows = np.tile(theta, (values.size, 1))
+    if parameter in plant.constant_names:
+        const_rows[:, plant.constant_names.index(parameter)] = values
+    elif parameter in plant.theta_names:
+        theta_rows[:, plant.theta_names.index(parameter)] = values
+    periods = np.array([forcing_period(plant, c, period) for c in const_rows])
+    if t_end - transient < periods.max():
+        least = transient + periods.max()
+        raise FomcInputError("t_end", t_end, f"at least transient + a forcing period = {least:.4g}")
+    common = bool(np.allclose(periods, periods[0], rtol=1e-12))
+    if common:
+        dt_used, steps, save_every = _grid(periods[0], dt)
+    else:  # no common grid: save >= 16 points a shortest period, interpolate to k T_f
+        dt_used = _finite("dt", dt)
+        if dt_used <= 0:
+            raise FomcInputError("dt", dt, "a number > 0")
+        save_every = max(1, int(periods.min() / 16 / dt_used))
+
+    from fomc.engine import solve
+
+    loop, settings = _open_loop(plant)
+    n_initial = x0.shape[0]
+    initial = np.array([loop.initial_state(settings, x) for x in x0])
+    rows = _rows(plant, np.repeat(theta_rows, n_initial, axis=0),
+                 np.repeat(const_rows, n_initial, axis=0), dt_used)  # fmt: skip
+    runs = []
+    if parameter == "alpha":
+        for index, value in enumerate(values):
+            part = slice(index * n_initial, (index + 1) * n_initial)
+            runs.append(solve(loop.problem, initial, rows[part], alpha=float(value), dt=dt_used,
+                              t_end=t_end, save_every=save_every))  # fmt: skip
+        x1 = np.concatenate([r.y[:, :, 0] for r in runs])
+        codes = np.concatenate([r.status for r in runs])
+        t_grid = runs[0].t
+    else:
+        run = solve(loop.problem, np.tile(initial, (values.size, 1)), rows, alpha=alpha,
+                    dt=dt_used, t_end=t_end, save_every=save_every)  # fmt: skip
+        x1, codes, t_grid = run.y[:, :, 0], run.status, run.t
+
+    final = t_grid[-1]
+    n_points = max(
+        1, min(max_points, max(int(np.floor(final / p + 1e-9)) - math.ceil(transient / p - 1e-9) + 1
+                                for p in periods))
+    )  # fmt: skip
+    samples = np.full((values.size, n_initial, n_points), np.nan)
+    times = np.full((values.size, n_points), np.nan)
+    for v, p in enumerate(periods):
+        k_last = int(np.floor(final / p + 1e-9))
+        k_first = max(math.ceil(transient / p - 1e-9), k_last - n_points + 1)
+        t_k = p * np.arange(k_first, k_last + 1)
+        times[v, : t_k.size] = t_k
+        for i in range(n_initial):
+            samples[v, i, : t_k.size] = _interpolate(t_grid, x1[v * n_initial + i], t_k)
+    status = tuple(
+        tuple(describe(int(codes[v * n_initial + i])) for i in range(n_initial))
+        for v in range(values.size)
+    )
+    return BifurcationResult(
+        system=plant.name, parameter=parameter, values=values,
+        alpha=None if parameter == "alpha" else alpha,
+        constants=dict(zip(plant.constant_names, constants, strict=True)),
+        theta=dict(zip(plant.theta_names, theta, strict=True)), initial_states=x0, samples=samples,
+        times=times, forcing_periods=periods, status=status, transient=transient,
+        t_end=float(final), dt=dt_used,
+    )  # fmt: skip
+
+
+def _interpolate(t: np.ndarray, y: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """4-point Lagrange interpolation of y(t) on the uniform grid ``t`` at times ``at`` (exact at
+    grid points); NaN where the neighbourhood holds NaN (a stopped trajectory)."""
+    h = t[1] - t[0]
+    position = at / h
+    nearest = np.rint(position)
+    on_grid = np.abs(position - nearest) < 1e-6
+    base = np.clip(np.floor(position).astype(int) - 1, 0, t.size - 4)
+    s = position - base
+    window = y[base[:, None] + np.arange(4)]
+    weights = np.stack([
+        -(s - 1) * (s - 2) * (s - 3) / 6, s * (s - 2) * (s - 3) / 2,
+        -s * (s - 1) * (s - 3) / 2, s * (s - 1) * (s - 2) / 6,
+    ], axis=1)  # fmt: skip
+    value = np.sum(window * weights, axis=1)
+    exact = np.clip(nearest.astype(int), 0, t.size - 1)
+    return np.where(on_grid, y[exact], value)
+
+
+# ------------------------------------------------------------------------ the command line
+
+
+def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``chaos`` subcommand to ``subparsers`` (from ``add_subparsers``)."""
+    parser = subparsers.add_parser(
+        "chaos",
+        help="is the open loop chaotic? (Lyapunov exponent, 0-1 test, section) + bifurcation",
+        description=(
+            "Test the open loop (u = 0, no disturbance) of a plant for chaos from x(0) and, with "
+            "--sweep, draw a stroboscopic bifurcation diagram. Writes verdict.json (and "
+            "bifurcation_NAME.png/.csv) under --out."
+        ),
+    )
+    parser.add_argument("--system", required=True, help="plant name (duffing, gyro)")
+    parser.add_argument(
+        "--scenario",
+        default=None,
+        help="named scenario of the plant for alpha and constants (default: paper)",
+    )
+    parser.add_argument("--alpha", type=float, default=None, help="order (default: the scenario's)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a constant or theta entry, e.g. --set omega=2 (repeatable)",
+    )
+    parser.add_argument(
+        "--x0", default=None, metavar="X1,X2", help="initial state (default: the plant's)"
+    )
+    parser.add_argument(
+        "--sweep",
+        default=None,
+        metavar="NAME:START:STOP:COUNT",
+        help="bifurcation diagram over a constant, theta entry or alpha",
+    )
+    parser.add_argument("--t-end", type=float, default=600.0, help="test final time [s] (600)")
+    parser.add_argument(
+        "--transient",
+        type=float,
+        default=300.0,
+        help="test transient, discarded by the 0-1 test and section [s] (300)",
+    )
+    parser.add_argument("--dt", type=float, default=0.005, help="step [s] (0.005, adjusted)")
+    parser.add_argument("--pairs", type=int, default=3, help="nearby pairs for the Lyapunov fit")
+    parser.add_argument(
+        "--sweep-t-end", type=float, default=400.0, help="bifurcation final time [s] (400)"
+    )
+    parser.add_argument(
+        "--sweep-transient", type=float, default=250.0, help="bifurcation transient [s] (250)"
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default reports/chaos/SYSTEM)"
+    )
+    parser.add_argument("--no-test", action="store_true", help="only the bifurcation diagram")
+    return parser
+
+
+def parse_setting(text: str, allowed: Sequence[str]) -> tuple[str, float]:
+    """``NAME=VALUE`` with NAME in ``allowed``."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep:
+        raise FomcInputError("--set", text, "NAME=VALUE")
+    if name not in allowed:
+        raise FomcInputError("--set", name, ", ".join(allowed))
+    return name, _finite(f"--set {name}", value)
+
+
+def parse_sweep(text: str, allowed: Sequence[str]) -> tuple[str, np.ndarray]:
+    """``NAME:START:STOP:COUNT`` -> (NAME, COUNT values from START to STOP)."""
+    parts = text.split(":")
+    if len(parts) != 4:
+        raise FomcInputError("--sweep", text, "NAME:START:STOP:COUNT, e.g. omega:0.5:30:120")
+    name = parts[0].strip()
+    if name not in allowed:
+        raise FomcInputError("--sweep", name, ", ".join(allowed))
+    start, stop = _finite("--sweep START", parts[1]), _finite("--sweep STOP", parts[2])
+    try:
+        count = int(parts[3])
+    except ValueError:
+        raise FomcInputError("--sweep COUNT", parts[3], "an integer >= 2") from None
+    if count < 2 or start == stop:
+        raise FomcInputError("--sweep", text, "COUNT >= 2 and START != STOP")
+    values = np.linspace(start, stop, count)
+    if name == "alpha" and not np.all((values > 0) & (values <= 1)):
+        raise FomcInputError("--sweep", text, "alpha values in 0 < alpha <= 1")
+    if name in FREQUENCY_NAMES and not np.all(values > 0):
+        raise FomcInputError("--sweep", text, f"{name} values > 0")
+    return name, values
+
+
+def run_command(args: argparse.Namespace, stream: Any = None) -> int:
+    """``fomc chaos``: print the verdict and its reason, write verdict.json (and the diagram)."""
+    from fomc.plants import get_plant
+
+    stream = sys.stdout if stream is None else stream
+    plant = get_plant(args.system)
+    scenario_name = args.scenario
+    if scenario_name is None and "paper" in plant.scenarios:
+        scenario_name = "paper"
+    alpha, constants = plant.alpha, dict(zip(plant.constant_names, plant.constants, strict=True))
+    if scenario_name is not None:
+        scenario = plant.scenario(scenario_name)
+        alpha = scenario.alpha
+        constants = dict(zip(plant.constant_names, scenario.constants, strict=True))
+    if args.alpha is not None:
+        alpha = args.alpha
+    theta = dict(zip(plant.theta_names, plant.theta, strict=True))
+    settable = (*plant.constant_names, *plant.theta_names)
+    for text in args.set:
+        name, value = parse_setting(text, settable)
+        (constants if name in constants else theta)[name] = value
+    x0 = None
+    if args.x0 is not None:
+        try:
+            x0 = tuple(float(v) for v in args.x0.split(","))
+        except ValueError:
+            raise FomcInputError("--x0", args.x0, f"{plant.n} comma-separated numbers") from None
+    sweep = parse_sweep(args.sweep, parameter_names(plant)) if args.sweep else None
+    out = Path(args.out) if args.out is not None else Path("reports/chaos") / plant.name
+
+    fixed = ", ".join(f"{k} = {v:g}" for k, v in constants.items())
+    start = plant.initial_state if x0 is None else x0
+    label = f"scenario {scenario_name}, " if scenario_name else ""
+    print(f"{plant.name} ({label}alpha = {alpha:g}, {fixed}, x(0) = {list(start)})", file=stream)
+    if not args.no_test:
+        verdict = chaos_test(
+            plant, alpha=alpha, constants=constants, theta=theta, initial_state=x0, dt=args.dt,
+            t_end=args.t_end, transient=args.transient, pairs=args.pairs,
+        )  # fmt: skip
+        print(f"verdict: {verdict.verdict} (chaotic: {verdict.chaotic})", file=stream)
+        print(f"reason: {verdict.reason}", file=stream)
+        slopes = ", ".join(f"{s:.3g}" for s in verdict.lyapunov_slopes)
+        counts = ", ".join(f"{k}: {v}" for k, v in verdict.status_counts.items())
+        print(
+            f"lambda per pair [1/s]: {slopes}; K per trajectory: "
+            f"{', '.join(f'{k:.2f}' for k in verdict.k_values)} ({verdict.k_samples} samples "
+            f"every {verdict.k_sample_interval:.4g} s); status: {counts}",
+            file=stream,
+        )
+        document = verdict.to_dict()
+        document["scenario"] = scenario_name
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / "verdict.json"
+        path.write_text(json.dumps(document, indent=2) + "\n")
+        print(f"wrote {path}", file=stream)
+    if sweep is not None:
+        name, values = sweep
+        base_constants = {k: v for k, v in constants.items() if k != name}
+        result = bifurcation(
+            plant, name, values, alpha=alpha, constants={**constants, **base_constants},
+            theta=theta, initial_state=x0, dt=args.dt, t_end=args.sweep_t_end,
+            transient=args.sweep_transient,
+        )  # fmt: skip
+        stopped = sum(any(s != "OK" for s in row) for row in result.status)
+        print(f"bifurcation over {name}: {values.size} values, {stopped} with a stopped "
+              f"trajectory", file=stream)  # fmt: skip
+        for path in (result.plot(out / f"bifurcation_{name}.png"),
+                     result.to_csv(out / f"bifurcation_{name}.csv")):  # fmt: skip
+            print(f"wrote {path}", file=stream)
+    return 0

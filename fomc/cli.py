@@ -44,6 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     from fomc import cli_simulate
 
     cli_simulate.configure(commands)
+    from fomc import chaos
+
+    chaos.configure_parser(commands)
     return parser
 
 
@@ -67,6 +70,12 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _chaos(args: argparse.Namespace) -> int:
+    from fomc import chaos
+
+    return chaos.run_command(args)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -80,6 +89,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "bench": _bench,
         "simulate": cli_simulate.run_simulate,
         "upo": cli_simulate.run_upo,
+        "chaos": _chaos,
     }
     try:
         return handlers[args.command](args)

@@ -12,17 +12,24 @@ combines three indicators, each of which a person can check against the numbers 
    does). The reported value is the median over pairs, the spread their standard deviation, and
    ``growth`` the e-folds the median pair grew by before saturation.
 2. **The 0-1 test for chaos** (Gottwald & Melbourne 2004, 2009: the correlation method with the
-   oscillatory term removed, K the median over 100 values of c in (pi/5, 4 pi/5)) on x1 after
-   the transient, sampled stroboscopically at the forcing period when that gives at least
-   ``min_samples`` points, else at the coarsest whole fraction of the period that does.
+   oscillatory term removed, K the median over 100 fixed values of c in (pi/5, 4 pi/5)) on x1
+   of every trajectory after the transient; K is the median over trajectories. x1 is sampled
+   every quarter of its mean oscillation period (twice the mean time between sign changes of
+   x2), rounded to T_f / m or a whole number of T_f; finer sampling is oversampling, which drives
+   K towards 0 even for chaos (the fractional Duffing at a = 0.96: K = 0.93 at T_f / 4, 0.34 at
+   T_f / 8, -0.03 at T_f / 16 over [300, 600] s), and with fewer than ``min_samples`` points
+   the sampling is made finer (a short series gives spurious K near 1).
 3. **The Poincare section**: the stroboscopic samples (x1, x2)(k T_f) after the transient are
-   tested for a period p <= ``max_period`` (repeat to ``period_tolerance`` of the attractor's
-   size in the last half of the window).
+   tested for a period p <= ``max_period`` (repeat to ``period_tolerance`` of the section's
+   size, at least 1e-4, over the last half of the window).
 
 The open loop is called chaotic when all three agree: lambda > ``lyapunov_threshold`` with at
 least ``min_growth`` e-folds of growth, K >= ``k_threshold``, and no period. Separations that grow
-at first and a section that is periodic later are *transient chaos*, reported as such (the
-fractional Duffing at a = 0.98 does this: see the module's report in reports/chaos).
+at first and a section that is periodic later are *transient chaos*, reported as such: the paper's
+fractional Duffing at a = 0.98 (w = 1, x(0) = [0.15, 0.1]) does this, with separations growing at
+0.18 1/s for ~90 s and a period-3 orbit from t ~ 250 s on; at a = 0.96 it is chaotic. Because the
+perturbation can only be applied at t = 0, lambda measures the early (possibly transient) motion
+and the section and K judge the motion after ``transient``: keep ``transient`` long.
 
 :func:`bifurcation` samples x1 stroboscopically at each value's forcing period after a transient,
 all values of a constant or theta entry in one batch (alpha cannot vary within a batch: one run per
@@ -333,6 +340,7 @@ def chaos_test(
     k_threshold: float = 0.5,
     max_period: int = 12,
     period_tolerance: float = 0.01,
+    min_samples: int = 100,
 ) -> ChaosVerdict:
     """Is the open loop of ``plant`` (u = 0, d = 0) chaotic from ``initial_state``?
 
@@ -390,19 +398,20 @@ def chaos_test(
         settings=dict(
             separation=separation, pairs=pairs, saturation=saturation,
             lyapunov_threshold=lyapunov_threshold, min_growth=min_growth, k_threshold=k_threshold,
-            max_period=max_period, period_tolerance=period_tolerance, save_every=save_every,
+            max_period=max_period, period_tolerance=period_tolerance, min_samples=min_samples,
+            save_every=save_every,
         ),
     )  # fmt: skip
     nan = float("nan")
     if solution.status[0] != Status.OK:
-        stopped = float(solution.steps_completed[0] * dt_used)
+        stopped = float((solution.steps_completed[0] + 1) * dt_used)  # the step it failed
         code = describe(int(solution.status[0]))
         meaning = Status[code].message if code in Status.__members__ else "a problem-specific code"
         return ChaosVerdict(
             **base, chaotic=False, verdict="stopped",
             reason=(
-                f"the trajectory stopped at t = {stopped:.4g} s with status {code} ({meaning}): "
-                f"no verdict"
+                f"the trajectory stopped at the step to t = {stopped:.4g} s, status {code} "
+                f"({meaning}): no verdict"
             ),
             lyapunov=nan, lyapunov_spread=nan, lyapunov_slopes=(), lyapunov_growth=nan,
             saturation_time=nan, k=nan, k_values=(), k_samples=0, k_sample_interval=nan,
@@ -426,6 +435,12 @@ def chaos_test(
     # x2), as a whole fraction or multiple of T_f: finer sampling is oversampling and drives K to 0
     oscillation = _oscillation_period(t[first:], x[0, first:, plant.n - 1 if plant.n > 1 else 0])
     stride = _stride(oscillation / 4, t_f, per_period)
+    available = x.shape[1] - first
+    if available // stride < min_samples:  # too short a series for the test: sample finer
+        finer = [
+            d for d in range(stride, 0, -1) if stride % d == 0 and available // d >= min_samples
+        ]
+        stride = finer[0] if finer else 1
     k_values = [zero_one_test(x[b, first::stride, 0]).k for b in np.nonzero(ok)[0]]
     k = float(np.median(k_values))
     x1_low, x1_high = float(np.min(x[0, tail, 0])), float(np.max(x[0, tail, 0]))
@@ -643,11 +658,11 @@ def bifurcation(
     common = bool(np.allclose(periods, periods[0], rtol=1e-12))
     if common:
         dt_used, steps, save_every = _grid(periods[0], dt)
-    else:  # no common grid: save >= 16 points a shortest period, interpolate to k T_f
+    else:  # no common grid: save >= 64 points a shortest period, interpolate to k T_f
         dt_used = _finite("dt", dt)
         if dt_used <= 0:
             raise FomcInputError("dt", dt, "a number > 0")
-        save_every = max(1, int(periods.min() / 16 / dt_used))
+        save_every = max(1, int(periods.min() / 64 / dt_used))
 
     from fomc.engine import solve
 
@@ -843,6 +858,8 @@ def run_command(args: argparse.Namespace, stream: Any = None) -> int:
     fixed = ", ".join(f"{k} = {v:g}" for k, v in constants.items())
     start = plant.initial_state if x0 is None else x0
     label = f"scenario {scenario_name}, " if scenario_name else ""
+    if label and (args.set or args.alpha is not None):
+        label = f"scenario {scenario_name} with overrides, "
     print(f"{plant.name} ({label}alpha = {alpha:g}, {fixed}, x(0) = {list(start)})", file=stream)
     if not args.no_test:
         verdict = chaos_test(

@@ -80,7 +80,13 @@ GYRO = Plant(
             0.97,
             4.0 * math.pi,
             (35.5, 25.0),
-            "as printed: omega = 25, T = 4 pi (text), a = 0.97 (controlled equations)",
+            "as printed: omega = 25, T = 4 pi (text), a = 0.97 (controlled equations); "
+            "not chaotic: decays to x = 0",
+        ),
+        "chaotic": Scenario(
+            "chaotic", 0.97, 2.0 * math.pi, (42.0, 2.0),
+            "omega = 2 (Chen 2002), f_amp = 42: chaotic at a = 0.97 from x(0) = [0.15, 0.1] "
+            "(fomc chaos: lambda = 0.23 1/s, K = 0.99); T = 2 pi = 2 forcing periods",
         ),
     },
     description="FO symmetric gyro with the paper's printed parameters",

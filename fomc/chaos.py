@@ -95,12 +95,13 @@ def forcing_period(plant: Plant, constants: Sequence[float], period: float | Non
         if period <= 0:
             raise FomcInputError("period", period, "a number > 0")
         return period
-    for name in FREQUENCY_NAMES:
-        if name in plant.constant_names:
-            frequency = constants[plant.constant_names.index(name)]
-            if not frequency > 0:
-                raise FomcInputError(name, frequency, "a forcing frequency > 0 [rad/s]")
-            return 2.0 * math.pi / frequency
+    if plant.forcing_constant is not None:
+        frequency = constants[plant.constant_names.index(plant.forcing_constant)]
+        if not frequency > 0:
+            raise FomcInputError(
+                plant.forcing_constant, frequency, "a forcing frequency > 0 [rad/s]"
+            )
+        return plant.forcing_period(constants)
     return float(plant.period)
 
 
@@ -118,22 +119,16 @@ def _grid(period: float, dt: float, per_period: int = 16) -> tuple[float, int, i
     return period / steps, steps, 1
 
 
-def _open_loop(plant: Plant):
-    from fomc.closed_loop import closed_loop
+def _run_open_loop(plant: Plant, initial, thetas, constants, **solve_options):
+    """The open loop (u = 0, d = 0), one row of ``initial``, ``thetas``, ``constants`` each."""
+    from fomc.closed_loop import run_loop
     from fomc.controllers.none import OpenLoop
 
-    # one compiled problem per plant: the open loop reads no delay, so the loop's period is moot
-    return closed_loop(plant, OpenLoop), OpenLoop()
-
-
-def _rows(plant: Plant, thetas: np.ndarray, constants: np.ndarray, dt: float) -> np.ndarray:
-    from fomc.disturbance import Disturbance
-
-    loop, settings = _open_loop(plant)
-    return np.array([
-        loop.params_row(settings, theta=th, constants=c, disturbance=Disturbance(), dt=dt)
-        for th, c in zip(thetas, constants, strict=True)
-    ])  # fmt: skip
+    # the open loop reads no delay, so the loop's period (the plant's) is moot
+    return run_loop(
+        plant, OpenLoop(), initial_states=initial, theta=thetas, constants=constants,
+        **solve_options,
+    )  # fmt: skip
 
 
 # ------------------------------------------------------------------------------ the 0-1 test
@@ -378,14 +373,10 @@ def chaos_test(
     initial = np.repeat(x0[None, :], pairs + 1, axis=0)
     initial[1:, 0] += separation * np.cos(angles)
     initial[1:, 1 % plant.n] += separation * np.sin(angles)
-    loop, settings = _open_loop(plant)
-    initial = np.array([loop.initial_state(settings, x) for x in initial])
-    rows = _rows(plant, [theta] * (pairs + 1), [constants] * (pairs + 1), dt_used)
-    from fomc.engine import solve
-
-    solution = solve(
-        loop.problem, initial, rows, alpha=alpha, dt=dt_used, t_end=t_end, save_every=save_every
-    )
+    solution = _run_open_loop(
+        plant, initial, theta, constants, alpha=alpha, dt=dt_used, t_end=t_end,
+        save_every=save_every,
+    )  # fmt: skip
     t, x = solution.t, solution.y[:, :, : plant.n]
     counts = solution.status_counts()
     base = dict(
@@ -664,25 +655,24 @@ def bifurcation(
             raise FomcInputError("dt", dt, "a number > 0")
         save_every = max(1, int(periods.min() / 64 / dt_used))
 
-    from fomc.engine import solve
-
-    loop, settings = _open_loop(plant)
     n_initial = x0.shape[0]
-    initial = np.array([loop.initial_state(settings, x) for x in x0])
-    rows = _rows(plant, np.repeat(theta_rows, n_initial, axis=0),
-                 np.repeat(const_rows, n_initial, axis=0), dt_used)  # fmt: skip
-    runs = []
+    thetas = np.repeat(theta_rows, n_initial, axis=0)
+    constant_rows = np.repeat(const_rows, n_initial, axis=0)
+    grid = dict(dt=dt_used, t_end=t_end, save_every=save_every)
     if parameter == "alpha":
+        runs = []
         for index, value in enumerate(values):
             part = slice(index * n_initial, (index + 1) * n_initial)
-            runs.append(solve(loop.problem, initial, rows[part], alpha=float(value), dt=dt_used,
-                              t_end=t_end, save_every=save_every))  # fmt: skip
+            runs.append(
+                _run_open_loop(plant, x0, thetas[part], constant_rows[part], alpha=float(value),
+                               **grid)
+            )  # fmt: skip
         x1 = np.concatenate([r.y[:, :, 0] for r in runs])
         codes = np.concatenate([r.status for r in runs])
         t_grid = runs[0].t
     else:
-        run = solve(loop.problem, np.tile(initial, (values.size, 1)), rows, alpha=alpha,
-                    dt=dt_used, t_end=t_end, save_every=save_every)  # fmt: skip
+        run = _run_open_loop(plant, np.tile(x0, (values.size, 1)), thetas, constant_rows,
+                             alpha=alpha, **grid)  # fmt: skip
         x1, codes, t_grid = run.y[:, :, 0], run.status, run.t
 
     final = t_grid[-1]

@@ -38,7 +38,7 @@ def parse_settings(items: list[str]) -> dict[str, dict[str, object]]:
     return out
 
 
-def _named_values(plant, group: str, overrides: dict, names, defaults) -> tuple[float, ...] | None:
+def _named_values(group: str, overrides: dict, names, defaults) -> tuple[float, ...] | None:
     if not overrides:
         return None
     values = list(defaults)
@@ -103,15 +103,12 @@ def configure(commands) -> None:
 
 def _plant_overrides(plant, scenario, overrides):
     constants = _named_values(
-        plant,
         "constants",
         overrides.pop("constants", {}),
         list(plant.constant_names),
         scenario.constants,
     )
-    theta = _named_values(
-        plant, "theta", overrides.pop("theta", {}), list(plant.theta_names), plant.theta
-    )
+    theta = _named_values("theta", overrides.pop("theta", {}), list(plant.theta_names), plant.theta)
     return constants, theta
 
 

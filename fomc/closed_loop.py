@@ -16,7 +16,7 @@ number of steps: ``delay_steps = round(T / dt)`` and the step actually used is `
 """
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +30,13 @@ from fomc.plants.base import Plant
 
 U_CHANNEL, S_CHANNEL = 0, 1
 NO_SATURATION = -1.0
+
+
+def switch_on_time(settings: Controller, plant: Plant, period: float) -> float:
+    """``settings.t_on``, or the paper's default ``t_on_periods`` (4) periods T."""
+    if settings.t_on is not None:
+        return float(settings.t_on)
+    return plant.paper.get("t_on_periods", 4) * period
 
 
 def adjusted_step(period: float, dt: float) -> tuple[float, int]:
@@ -123,9 +130,7 @@ class ClosedLoop:
     ) -> np.ndarray:
         """One trajectory's parameter row. ``dt`` must already be the adjusted step."""
         delay_steps = round(self.period / dt)
-        t_on = settings.t_on
-        if t_on is None:
-            t_on = self.plant.paper.get("t_on_periods", 4) * self.period
+        t_on = switch_on_time(settings, self.plant, self.period)
         u_max = NO_SATURATION if settings.u_max is None else settings.u_max
         values = {
             "theta": theta,
@@ -251,7 +256,7 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
 
 def run_loop(
     plant: Plant,
-    settings: Controller,
+    settings: Controller | Sequence[Controller],
     *,
     initial_states,
     alpha: float,
@@ -266,31 +271,39 @@ def run_loop(
     state_bound: float = 1e6,
     arch: str = "cpu",
 ):
-    """March B closed loops of ``plant`` under ``settings`` from t = 0; returns the Solution.
+    """March B closed loops of ``plant`` from t = 0 in one engine call; returns the Solution.
 
-    ``initial_states``: (B, n) plant states x(0) (controller states start from the settings).
-    ``theta``: (m,) or (B, m) true parameters (default nominal); ``constants``: (n_c,) known
-    constants; ``disturbances``: one :class:`~fomc.disturbance.Disturbance`, a list of B of them,
-    or None (no disturbance). ``dt`` must be the adjusted step (:func:`adjusted_step`).
+    ``settings``: one controller's settings for all, or B of them (one class). ``initial_states``:
+    (B, n) plant states x(0) (controller states start from the settings). ``theta``: (m,) or
+    (B, m) true parameters (default nominal); ``constants``: (n_c,) or (B, n_c) known constants
+    (default the plant's); ``disturbances``: one :class:`~fomc.disturbance.Disturbance`, a list
+    of B, or None (no disturbance). ``dt`` must be the adjusted step (:func:`adjusted_step`).
     """
     from fomc.engine import solve
 
-    loop = closed_loop(plant, type(settings), period)
-    settings.check(plant)
     x0 = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
     batch = x0.shape[0]
-    theta_rows = np.broadcast_to(
-        np.asarray(plant.theta if theta is None else theta, dtype=np.float64), (batch, plant.m)
-    )
-    constants = plant.constants if constants is None else constants
+    each = list(settings) if isinstance(settings, Sequence) else [settings] * batch
+    if len(each) != batch or len({type(s) for s in each}) != 1:
+        raise ValueError(f"settings: one controller class, 1 or {batch} settings")
+    loop = closed_loop(plant, type(each[0]), period)
+    for s in dict.fromkeys(each):
+        s.check(plant, alpha)
+
+    def rows_of(value, default, width):
+        value = default if value is None else value
+        return np.broadcast_to(np.asarray(value, dtype=np.float64), (batch, width))
+
+    theta_rows = rows_of(theta, plant.theta, plant.m)
+    constant_rows = rows_of(constants, plant.constants, len(plant.constants))
     if disturbances is None or isinstance(disturbances, disturbance_module.Disturbance):
         disturbances = [disturbances or disturbance_module.Disturbance()] * batch
     rows = np.stack(
         [
             loop.params_row(
-                settings,
+                each[b],
                 theta=theta_rows[b],
-                constants=constants,
+                constants=constant_rows[b],
                 disturbance=disturbances[b],
                 dt=dt,
                 context=context,
@@ -298,7 +311,7 @@ def run_loop(
             for b in range(batch)
         ]
     )
-    initial = np.stack([loop.initial_state(settings, x0[b]) for b in range(batch)])
+    initial = np.stack([loop.initial_state(each[b], x0[b]) for b in range(batch)])
     return solve(
         loop.problem,
         initial,

@@ -27,6 +27,13 @@ def convergence_time(t: np.ndarray, error: np.ndarray, tolerance: float, t_on: f
     return float(t[index])
 
 
+def delay_error(x: np.ndarray, delay_steps: int) -> np.ndarray:
+    """||x(t) - x(t - T)||_2 on the grid, shape (N,); NaN for the first ``delay_steps`` points."""
+    error = np.full(x.shape[0], np.nan)
+    error[delay_steps:] = np.linalg.norm(x[delay_steps:] - x[:-delay_steps], axis=1)
+    return error
+
+
 def trajectory_metrics(
     t: np.ndarray,
     x: np.ndarray,
@@ -39,13 +46,12 @@ def trajectory_metrics(
     steady_periods: int,
 ) -> dict[str, float]:
     """Metrics of one trajectory: ``t`` (N,), ``x`` (N, n), ``u`` (N,), ``reference`` (N, n)."""
-    delay_error = np.full(t.shape[0], np.nan)
-    delay_error[delay_steps:] = np.linalg.norm(x[delay_steps:] - x[:-delay_steps], axis=1)
+    delay = delay_error(x, delay_steps)
     window = slice(max(0, t.shape[0] - steady_periods * delay_steps), t.shape[0])
     on = t >= t_on - 1e-12
     out = {
-        "delay_error_convergence_time": convergence_time(t, delay_error, tolerance, t_on),
-        "delay_error_steady_rms": _rms(delay_error[window]),
+        "delay_error_convergence_time": convergence_time(t, delay, tolerance, t_on),
+        "delay_error_steady_rms": _rms(delay[window]),
         "u_rms": _rms(u[on]),
         "u_peak": float(np.nanmax(np.abs(u[on]))) if on.any() else math.nan,
         "u_steady_rms": _rms(u[window]),

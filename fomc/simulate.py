@@ -14,11 +14,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from fomc.closed_loop import adjusted_step, run_loop
+from fomc.closed_loop import adjusted_step, run_loop, switch_on_time
 from fomc.controllers import Controller, controller_class
+from fomc.controllers.base import Context
 from fomc.disturbance import Disturbance
 from fomc.errors import FomcInputError
-from fomc.metrics import trajectory_metrics
+from fomc.metrics import convergence_time, delay_error, trajectory_metrics
 from fomc.orbits import OrbitSearch, find_orbits
 from fomc.plants import get_plant
 
@@ -48,16 +49,6 @@ class SimulationConfig:
     orbit_rule: str = "shadowed"
     harmonics: int = 32
     save_every: int = 4
-
-
-@dataclass(frozen=True)
-class Context:
-    """What model-based controllers may know: the target orbit, the order, the nominal model."""
-
-    orbit: Any
-    alpha: float
-    nominal_theta: tuple[float, ...]
-    constants: tuple[float, ...]
 
 
 @dataclass
@@ -169,14 +160,9 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
         controller_class("adaptive")(),
         controller_class("linear")(),
     )
-    t_on_default = plant.paper.get("t_on_periods", 4) * period
-    controllers = tuple(
-        c if c.t_on is not None else replace(c, t_on=t_on_default) for c in controllers
-    )
-    # the order matters to Matignon's condition on eta
-    controllers = tuple(replace(c, alpha=alpha) if hasattr(c, "alpha") else c for c in controllers)
+    controllers = tuple(replace(c, t_on=switch_on_time(c, plant, period)) for c in controllers)
     for c in controllers:
-        c.check(plant)
+        c.check(plant, alpha)  # the order matters to Matignon's condition on eta
     if len({c.name for c in controllers}) != len(controllers):
         raise FomcInputError(
             "controllers", [c.name for c in controllers], "each controller at most once"
@@ -276,8 +262,6 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
     names = list(solution.state_names)
     final = dict(zip(names, solution.final_state[0].tolist(), strict=True))
     if "k_hat" in final:
-        from fomc.metrics import convergence_time
-
         k_hat = solution.y[0, :, names.index("k_hat")]
         out["k_hat_final"] = final["k_hat"]
         out["k_hat_peak"] = float(np.nanmax(k_hat))
@@ -313,9 +297,7 @@ def _frame(plant, settings, solution, target, save_every: int, delay_steps: int)
         data.setdefault(f"theta_hat{j + 1}", np.nan)
     data.setdefault("k_hat", np.nan)
     x = solution.y[0, :, : plant.n]
-    delay_error = np.full(x.shape[0], np.nan)
-    delay_error[delay_steps:] = np.linalg.norm(x[delay_steps:] - x[:-delay_steps], axis=1)
-    data["delay_error"] = delay_error[rows]
+    data["delay_error"] = delay_error(x, delay_steps)[rows]
     data["u"] = solution.aux[0, rows, 0]
     data["S"] = solution.aux[0, rows, 1]
     if target is not None:

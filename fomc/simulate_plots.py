@@ -16,7 +16,7 @@ COLOURS = {"adaptive": "black", "linear": "tab:red", "pyragas": "tab:green", "no
 def plot_simulation(result, out_dir: Path) -> list[Path]:
     frame = result.frame
     r = result.resolved
-    plant_n = sum(1 for c in frame.columns if c.startswith("x") and c[1:].isdigit())
+    plant_n = len(r["initial_state"])
     t_on = r["t_on"]
     title = f"{r['system']} ({r['scenario']}), alpha = {r['alpha']:g}, T = {r['period']:.4g} s"
     paths = []

@@ -2,13 +2,13 @@
 delayed terms read from the history, the gate at t_on and the input saturation."""
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 from fomc.closed_loop import closed_loop
 from fomc.controllers.adaptive import Adaptive
+from fomc.controllers.base import Context
 from fomc.controllers.linear import Linear
 from fomc.controllers.pyragas import Pyragas
 from fomc.disturbance import Disturbance
@@ -19,14 +19,6 @@ from fomc.plants import evaluate_plant, get_plant
 
 DT = 0.01
 STEP = 4000  # t = 40 s, after t_on
-
-
-@dataclass
-class _Context:
-    orbit: object
-    alpha: float
-    nominal_theta: tuple
-    constants: tuple
 
 
 def _evaluate(loop, settings, y, delayed_channels, context=None, step=STEP, disturbance=None):
@@ -138,9 +130,7 @@ def test_linear_law_reads_the_orbit_series():
     rng = np.random.default_rng(3)
     coefficients = rng.normal(size=(2, 2 * 8 + 1)) / np.arange(1, 18)
     orbit = Orbit(period=period, alpha=0.98, coefficients=coefficients, residual=0.0, iterations=0)
-    context = _Context(
-        orbit=orbit, alpha=0.98, nominal_theta=plant.theta, constants=plant.constants
-    )
+    context = Context(orbit=orbit, alpha=0.98, nominal_theta=plant.theta, constants=plant.constants)
     loop = closed_loop(plant, Linear, period)
     settings = Linear(gains=(2.0, 3.0), t_on=0.0)
     x = np.array([0.4, -0.3])

@@ -70,7 +70,6 @@ class Adaptive(Controller):
     delta: float = 0.05
     remark3: bool = False
     memory_factor: float = 1.0
-    alpha: float | None = None  # only to check Matignon's condition on eta; set by the caller
 
     @classmethod
     def state_names(cls, plant) -> tuple[str, ...]:
@@ -100,8 +99,8 @@ class Adaptive(Controller):
             k_hat0=self.k_hat0 if self.k_hat0 is not None else float(paper["k_hat0"]),
         )
 
-    def check(self, plant) -> None:
-        super().check(plant)
+    def check(self, plant, alpha: float | None = None) -> None:
+        super().check(plant, alpha)
         s = self.resolved(plant)
         eta = check_vector("adaptive.eta", s.eta, plant.n)
         check_vector("adaptive.gamma", s.gamma, plant.m, nonnegative=True)
@@ -115,7 +114,7 @@ class Adaptive(Controller):
             raise FomcInputError("adaptive.switching", s.switching, ", ".join(SWITCHING))
         if s.switching != "sgn":
             check_number("adaptive.delta", s.delta, low=0.0, low_open=True)
-        alpha = plant.alpha if s.alpha is None else s.alpha
+        alpha = plant.alpha if alpha is None else alpha
         roots, margin = matignon_roots(eta, alpha)
         if margin <= 0:
             raise FomcInputError(

@@ -62,6 +62,17 @@ def check_number(
 
 
 @dataclass(frozen=True)
+class Context:
+    """What model-based controllers may know (the adaptive one reads none of it): the target
+    orbit (:class:`fomc.orbits.Orbit`), the order, the nominal theta and the known constants."""
+
+    orbit: Any
+    alpha: float
+    nominal_theta: tuple[float, ...]
+    constants: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class Controller(ABC):
     """Base of every controller's settings. Subclasses are frozen dataclasses too."""
 
@@ -89,8 +100,9 @@ class Controller(ABC):
     def initial_extra(self, plant) -> tuple[float, ...]:
         return ()
 
-    def check(self, plant) -> None:
-        """Validate the settings against the plant (sizes); raise :class:`FomcInputError`."""
+    def check(self, plant, alpha: float | None = None) -> None:
+        """Validate the settings against the plant (sizes) and the order ``alpha`` (default the
+        plant's); raise :class:`FomcInputError`."""
         if self.t_on is not None:
             check_number(f"{self.name}.t_on", self.t_on, low=0.0)
         if self.u_max is not None:

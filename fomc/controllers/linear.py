@@ -93,8 +93,8 @@ class Linear(Controller):
     bandwidth: float = 2.0
     divide_by_g: bool = True
 
-    def check(self, plant) -> None:
-        super().check(plant)
+    def check(self, plant, alpha: float | None = None) -> None:
+        super().check(plant, alpha)
         if self.gains is not None:
             check_vector("linear.gains", self.gains, plant.n, nonnegative=True)
         check_number("linear.bandwidth", self.bandwidth, low=0.0, low_open=True)

@@ -28,8 +28,8 @@ class Pyragas(Controller):
             return tuple(self.gains)
         return (*(0.0,) * (plant.n - 1), 1.0)
 
-    def check(self, plant) -> None:
-        super().check(plant)
+    def check(self, plant, alpha: float | None = None) -> None:
+        super().check(plant, alpha)
         check_vector("pyragas.gains", self.resolved_gains(plant), plant.n, nonnegative=True)
 
     @classmethod

@@ -275,36 +275,31 @@ def find_orbits(
                 check.y[index : index + 1], orbit(grid)[None], delay_steps
             )[0]
             first, last = float(distance[0]), float(np.nan_to_num(distance[-1], nan=np.inf))
-            reference = orbit(open_t)[None]
-            shadow = _distance_per_period(open_loop.y, reference, delay_steps)[:, 2:]
+            shadow = _distance_per_period(open_loop.y, orbit(open_t)[None], delay_steps)[:, 2:]
+            amplitude = orbit.amplitude()
+            check_distance, check_control, check_gains = _cross_check(
+                plant,
+                orbit,
+                alpha=alpha,
+                dt=dt_used,
+                theta=theta,
+                constants=constants,
+                periods=cross_check_periods,
+            )
             found.append(
                 FoundOrbit(
                     orbit=orbit,
                     unstable=bool(
-                        last > 1e-6 and (last > growth * first or last > 0.1 * orbit.amplitude())
+                        last > 1e-6 and (last > growth * first or last > 0.1 * amplitude)
                     ),
                     first_period_distance=first,
                     last_period_distance=last,
-                    shadow_distance=float(np.nanmin(shadow))
-                    if np.isfinite(shadow).any()
-                    else np.inf,
-                    amplitude=orbit.amplitude(),
+                    shadow_distance=float(np.nanmin(shadow, initial=np.inf)),
+                    amplitude=amplitude,
                     minimal_period=period / orbit.minimal_period_divisor(),
-                    **dict(
-                        zip(
-                            ("cross_check_distance", "cross_check_control", "cross_check_gains"),
-                            _cross_check(
-                                plant,
-                                orbit,
-                                alpha=alpha,
-                                dt=dt_used,
-                                theta=theta,
-                                constants=constants,
-                                periods=cross_check_periods,
-                            ),
-                            strict=True,
-                        )
-                    ),
+                    cross_check_distance=check_distance,
+                    cross_check_control=check_control,
+                    cross_check_gains=check_gains,
                 )
             )
     search = OrbitSearch(
@@ -365,28 +360,19 @@ def _cross_check(plant: Plant, orbit: Orbit, *, alpha, dt, theta, constants, per
     """Pyragas loops (exact model, no disturbance, on from t = 0) started on x*(0), one per gain
     pair of ``CROSS_CHECK_GAINS`` (in one batch); the best distance to x* over the last period,
     the max |u| there, and the gains that gave it."""
-    from fomc.closed_loop import closed_loop
     from fomc.controllers.pyragas import Pyragas
-    from fomc.disturbance import Disturbance
-    from fomc.engine import solve
 
-    loop = closed_loop(plant, Pyragas, orbit.period)
-    rows, initial = [], []
-    for gains in CROSS_CHECK_GAINS:
-        settings = Pyragas(t_on=0.0, gains=(*(0.0,) * (plant.n - 2), *gains))
-        rows.append(
-            loop.params_row(
-                settings, theta=theta, constants=constants, disturbance=Disturbance(), dt=dt
-            )
-        )
-        initial.append(loop.initial_state(settings, orbit(np.array(0.0))))
-    solution = solve(
-        loop.problem,
-        np.array(initial),
-        np.array(rows),
+    settings = [Pyragas(t_on=0.0, gains=(*(0.0,) * (plant.n - 2), *g)) for g in CROSS_CHECK_GAINS]
+    solution = run_loop(
+        plant,
+        settings,
+        initial_states=np.repeat(orbit(np.array(0.0))[None], len(settings), axis=0),
         alpha=alpha,
         dt=dt,
         t_end=periods * orbit.period,
+        theta=theta,
+        constants=constants,
+        period=orbit.period,
     )
     delay_steps = round(orbit.period / dt)
     last = slice(solution.y.shape[1] - delay_steps - 1, solution.y.shape[1])

@@ -5,11 +5,14 @@
 2. Newton on the harmonic-balance equations from each start
    (:func:`fomc.orbits.harmonic_balance.solve_harmonic_balance`); distinct solutions are kept
    (two are the same orbit when they agree up to a shift by a multiple of the forcing period).
-3. Instability, by simulation: each orbit's own x*(0) is marched open loop (Caputo, from t = 0)
-   for ``check_periods`` periods; the orbit is unstable when the distance max_t ||x - x*|| over
-   the last period exceeds ``growth`` times that over the first, or a tenth of the orbit's
-   amplitude, and 1e-6 (a stable orbit pulls the trajectory in; the Caputo start is never exactly
-   on it, except at an equilibrium).
+3. Instability, by simulation: the open loop (Caputo, from t = 0) is started on the orbit at each
+   phase the forcing allows (x*(k T_f) for k T_f < T: a shift of a T-periodic orbit by a forcing
+   period T_f is an orbit too) and marched ``check_periods`` periods. A start "leaves" when the
+   distance max_t ||x - x*|| over the last period exceeds ``growth`` times that over the first, or
+   a tenth of the orbit's amplitude, and 1e-6. The orbit is unstable when every start leaves: a
+   Caputo start is never exactly on the orbit (it lacks the orbit's past), and a start whose
+   mismatch happens to be large may leave the basin of a stable orbit; one start pulled in is
+   evidence enough of stability. The table reports the start that began closest.
 4. Cross-check of every orbit against a time-domain orbit stabilised by delayed feedback: the
    exact-model Pyragas loop started on x*(0) for ``cross_check_periods`` periods, for a few gain
    pairs in one batch; the best difference max_t ||x(t) - x*(t)|| over the last period is kept.
@@ -36,7 +39,7 @@ from fomc.errors import FomcInputError
 from fomc.orbits.harmonic_balance import Orbit, series_of, solve_harmonic_balance
 from fomc.plants.base import Plant
 
-SEARCH_VERSION = 2
+SEARCH_VERSION = 3
 RULES = ("shadowed", "largest", "smallest", "index:K")
 
 
@@ -254,29 +257,40 @@ def find_orbits(
             orbits.append(orbit)
     orbits.sort(key=lambda o: (o.amplitude(), o.coefficients[0, 0]))
 
-    # 3. instability by simulation, and shadowing by the open-loop runs
+    # 3. instability by simulation (from every phase the forcing allows), and shadowing
     found: list[FoundOrbit] = []
     if orbits:
         grid = np.arange(check_periods * delay_steps + 1) * dt_used
-        start_states = np.array([o(np.array(0.0)) for o in orbits])
+        starts_of = [(index, shift) for index in range(len(orbits)) for shift in shifts]
         check = run_loop(
             plant,
             OpenLoop(),
-            initial_states=start_states,
+            initial_states=np.array([orbits[i](np.array(s)) for i, s in starts_of]),
             alpha=alpha,
             dt=dt_used,
             t_end=check_periods * period,
             theta=theta,
             constants=constants,
         )
+        distances = np.array(
+            [
+                _distance_per_period(
+                    check.y[row : row + 1], orbits[i](grid + s)[None], delay_steps
+                )[0]
+                for row, (i, s) in enumerate(starts_of)
+            ]
+        )
+        distances = np.nan_to_num(distances, nan=np.inf)
         open_t = open_loop.t
         for index, orbit in enumerate(orbits):
-            distance = _distance_per_period(
-                check.y[index : index + 1], orbit(grid)[None], delay_steps
-            )[0]
-            first, last = float(distance[0]), float(np.nan_to_num(distance[-1], nan=np.inf))
-            shadow = _distance_per_period(open_loop.y, orbit(open_t)[None], delay_steps)[:, 2:]
+            rows = [row for row, (i, _) in enumerate(starts_of) if i == index]
             amplitude = orbit.amplitude()
+            first, last = distances[rows, 0], distances[rows, -1]
+            leaves = (last > 1e-6) & ((last > growth * first) | (last > 0.1 * amplitude))
+            # report the start that begins closest to the orbit (the smallest Caputo mismatch)
+            closest = int(np.argmin(first))
+            first, last, unstable = float(first[closest]), float(last[closest]), bool(leaves.all())
+            shadow = _distance_per_period(open_loop.y, orbit(open_t)[None], delay_steps)[:, 2:]
             check_distance, check_control, check_gains = _cross_check(
                 plant,
                 orbit,
@@ -289,9 +303,7 @@ def find_orbits(
             found.append(
                 FoundOrbit(
                     orbit=orbit,
-                    unstable=bool(
-                        last > 1e-6 and (last > growth * first or last > 0.1 * amplitude)
-                    ),
+                    unstable=unstable,
                     first_period_distance=first,
                     last_period_distance=last,
                     shadow_distance=float(np.nanmin(shadow, initial=np.inf)),

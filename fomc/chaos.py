@@ -37,7 +37,6 @@ value). :func:`configure_parser` and :func:`run_command` are the ``fomc chaos`` 
 """
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -50,6 +49,7 @@ import pandas as pd
 
 from fomc.engine.status import Status, describe
 from fomc.errors import FomcInputError
+from fomc.json_output import plain, write_json
 from fomc.plants.base import Plant
 
 #: names of a plant's forcing frequency among its constants [rad/s]
@@ -295,25 +295,12 @@ class ChaosVerdict:
     settings: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return plain(asdict(self))
 
     def to_json(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        return path
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
+        return write_json(path, self.to_dict())
 
 
 def chaos_test(
@@ -869,8 +856,7 @@ def run_command(args: argparse.Namespace, stream: Any = None) -> int:
         document = verdict.to_dict()
         document["scenario"] = scenario_name
         out.mkdir(parents=True, exist_ok=True)
-        path = out / "verdict.json"
-        path.write_text(json.dumps(document, indent=2) + "\n")
+        path = write_json(out / "verdict.json", document)
         print(f"wrote {path}", file=stream)
     if sweep is not None:
         name, values = sweep

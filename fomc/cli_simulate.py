@@ -1,12 +1,12 @@
 """Command-line wiring of ``fomc simulate`` and ``fomc upo``: options -> config -> library."""
 
 import argparse
-import json
 import sys
 from dataclasses import fields
 from pathlib import Path
 
 from fomc.errors import FomcInputError
+from fomc.json_output import write_json
 
 
 def parse_value(text: str):
@@ -185,7 +185,7 @@ def run_upo(args: argparse.Namespace) -> int:
         print("(from the cache; --no-cache recomputes)")
     out = args.out or Path("reports/upo") / plant.name
     out.mkdir(parents=True, exist_ok=True)
-    (out / "orbits.json").write_text(json.dumps(search.to_dict(), indent=1) + "\n")
+    write_json(out / "orbits.json", search.to_dict(), indent=1)
     print(f"wrote {out / 'orbits.json'}")
     print(f"wrote {plot_orbits(search, out / 'orbits.png')}")
     return 0 if search.target_index is not None else 1

@@ -5,7 +5,6 @@ config (SimulationConfig) -> target UPO (fomc.orbits) -> one engine run per cont
 timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors).
 """
 
-import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -19,6 +18,7 @@ from fomc.controllers import Controller, controller_class
 from fomc.controllers.base import Context
 from fomc.disturbance import Disturbance
 from fomc.errors import FomcInputError
+from fomc.json_output import write_json
 from fomc.metrics import convergence_time, delay_error, trajectory_metrics
 from fomc.orbits import OrbitSearch, find_orbits
 from fomc.plants import get_plant
@@ -69,18 +69,13 @@ class SimulationResult:
         series = out_dir / "timeseries.parquet"
         self.frame.to_parquet(series, index=False)
         outputs.append(series)
-        metrics = out_dir / "metrics.json"
-        metrics.write_text(
-            json.dumps(
-                {
-                    "scenario": self.resolved,
-                    "orbits": self.orbits.table().splitlines(),
-                    "controllers": self.metrics,
-                },
-                indent=2,
-                default=_plain,
-            )
-            + "\n"
+        metrics = write_json(
+            out_dir / "metrics.json",
+            {
+                "scenario": self.resolved,
+                "orbits": self.orbits.table().splitlines(),
+                "controllers": self.metrics,
+            },
         )
         outputs.append(metrics)
         if plot:
@@ -114,16 +109,6 @@ class SimulationResult:
             f"{self.config.tolerance:g}; RMS over the last {self.config.steady_periods} periods)"
         )
         return "\n".join(lines)
-
-
-def _plain(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return str(value)
 
 
 def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:

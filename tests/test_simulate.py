@@ -55,7 +55,8 @@ def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     ]:
         assert column in frame
     assert set(frame["controller"]) == {"adaptive", "linear", "pyragas", "none"}
-    metrics = json.loads((out / "metrics.json").read_text())
+    # strict JSON: NaN (a controller that never converged) is written as null
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)
     adaptive, linear = metrics["controllers"]["adaptive"], metrics["controllers"]["linear"]
     assert adaptive["status"] == "OK" and len(adaptive["theta_hat_final"]) == 4
     assert metrics["scenario"]["delay_steps"] == 1257

@@ -84,7 +84,10 @@ GYRO = Plant(
             "not chaotic: decays to x = 0",
         ),
         "chaotic": Scenario(
-            "chaotic", 0.97, 2.0 * math.pi, (42.0, 2.0),
+            "chaotic",
+            0.97,
+            2.0 * math.pi,
+            (42.0, 2.0),
             "omega = 2 (Chen 2002), f_amp = 42: chaotic at a = 0.97 from x(0) = [0.15, 0.1] "
             "(fomc chaos: lambda = 0.23 1/s, K = 0.99); T = 2 pi = 2 forcing periods",
         ),

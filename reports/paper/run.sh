@@ -18,3 +18,14 @@ $fomc simulate --system duffing --controllers linear,pyragas --t-end 150 --save-
 $fomc upo --system duffing --out reports/paper/duffing-upo
 $fomc simulate --system gyro --controllers adaptive,none --t-end 100 --harmonics 64 --out reports/paper/gyro
 $fomc upo --system gyro --harmonics 64 --out reports/paper/gyro-upo || true   # exit 1: no unstable orbit
+# is the open loop chaotic? (verdict.json, and a bifurcation diagram over f_amp for the gyro)
+$fomc chaos --system duffing --out reports/paper/chaos/duffing-0.98
+$fomc chaos --system duffing --scenario chaos-statement --out reports/paper/chaos/duffing-0.96
+$fomc chaos --system gyro --out reports/paper/chaos/gyro-printed
+$fomc chaos --system gyro --set omega=2 --out reports/paper/chaos/gyro-omega2
+$fomc chaos --system gyro --scenario chaotic --sweep f_amp:38:46:33 --out reports/paper/chaos/gyro-chaotic
+# the FO gyro where it is chaotic (a = 0.97, omega = 2, f_amp = 42), T = 2 pi, and T = 4 pi
+$fomc simulate --system gyro --scenario chaotic --controllers $all --t-end 150 --out reports/paper/gyro-chaotic
+$fomc upo --system gyro --scenario chaotic --out reports/paper/gyro-chaotic-upo
+$fomc simulate --system gyro --scenario chaotic --period 12.566370614359172 --controllers adaptive,linear --t-end 150 --save-every 50 --no-plot --out reports/paper/gyro-chaotic-variants/T-4pi
+$fomc simulate --system gyro --scenario chaotic $v --no-disturbance --out reports/paper/gyro-chaotic-variants/no-disturbance

@@ -39,7 +39,7 @@ value). :func:`configure_parser` and :func:`run_command` are the ``fomc chaos`` 
 import argparse
 import math
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,32 +50,13 @@ import pandas as pd
 from fomc.engine.status import Status, describe
 from fomc.errors import FomcInputError
 from fomc.json_output import plain, write_json
-from fomc.plants.base import Plant
+from fomc.plants.base import Plant, named_values
 
 #: names of a plant's forcing frequency among its constants [rad/s]
 FREQUENCY_NAMES = ("omega", "w")
 
 
 # --------------------------------------------------------------------------------------- inputs
-
-
-def _named_values(
-    kind: str, names: Sequence[str], nominal: Sequence[float], given: Any
-) -> tuple[float, ...]:
-    """``given`` (None, a full sequence, or a mapping of overrides) as a full tuple of floats."""
-    values = [float(v) for v in nominal]
-    if given is None:
-        return tuple(values)
-    if isinstance(given, Mapping):
-        for name, value in given.items():
-            if name not in names:
-                raise FomcInputError(kind, name, ", ".join(names))
-            values[list(names).index(name)] = _finite(f"{kind}.{name}", value)
-        return tuple(values)
-    given = tuple(given)
-    if len(given) != len(names):
-        raise FomcInputError(kind, given, f"{len(names)} numbers ({', '.join(names)})")
-    return tuple(_finite(f"{kind}[{i}]", v) for i, v in enumerate(given))
 
 
 def _finite(name: str, value: Any) -> float:
@@ -334,8 +315,8 @@ def chaos_test(
     alpha = _finite("alpha", alpha)
     if not 0 < alpha <= 1:
         raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
-    constants = _named_values("constants", plant.constant_names, plant.constants, constants)
-    theta = _named_values("theta", plant.theta_names, plant.theta, theta)
+    constants = named_values("constants", plant.constant_names, plant.constants, constants)
+    theta = named_values("theta", plant.theta_names, plant.theta, theta)
     x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
     if x0.shape != (plant.n,) or not np.all(np.isfinite(x0)):
         raise FomcInputError("initial_state", initial_state, f"{plant.n} finite numbers")
@@ -607,8 +588,8 @@ def bifurcation(
     values = np.array(values, dtype=np.float64, ndmin=1)
     if values.ndim != 1 or values.size < 1 or not np.all(np.isfinite(values)):
         raise FomcInputError("values", values.tolist(), "one or more finite numbers")
-    constants = _named_values("constants", plant.constant_names, plant.constants, constants)
-    theta = _named_values("theta", plant.theta_names, plant.theta, theta)
+    constants = named_values("constants", plant.constant_names, plant.constants, constants)
+    theta = named_values("theta", plant.theta_names, plant.theta, theta)
     x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
     x0 = np.atleast_2d(x0)
     if x0.shape[1] != plant.n or not np.all(np.isfinite(x0)):

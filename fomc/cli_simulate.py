@@ -38,17 +38,6 @@ def parse_settings(items: list[str]) -> dict[str, dict[str, object]]:
     return out
 
 
-def _named_values(group: str, overrides: dict, names, defaults) -> tuple[float, ...] | None:
-    if not overrides:
-        return None
-    values = list(defaults)
-    for name, value in overrides.items():
-        if name not in names:
-            raise FomcInputError(f"{group}.{name}", value, ", ".join(names))
-        values[names.index(name)] = float(value)
-    return tuple(values)
-
-
 def add_common(parser: argparse.ArgumentParser) -> None:
     from fomc.plants import plant_names
 
@@ -102,14 +91,15 @@ def configure(commands) -> None:
 
 
 def _plant_overrides(plant, scenario, overrides):
-    constants = _named_values(
-        "constants",
-        overrides.pop("constants", {}),
-        list(plant.constant_names),
-        scenario.constants,
-    )
-    theta = _named_values("theta", overrides.pop("theta", {}), list(plant.theta_names), plant.theta)
-    return constants, theta
+    """``--set constants.*`` / ``theta.*`` as full tuples, None where nothing was set."""
+    from fomc.plants.base import named_values
+
+    constants, theta = overrides.pop("constants", None), overrides.pop("theta", None)
+    if constants:
+        constants = named_values("constants", plant.constant_names, scenario.constants, constants)
+    if theta:
+        theta = named_values("theta", plant.theta_names, plant.theta, theta)
+    return constants or None, theta or None
 
 
 def run_simulate(args: argparse.Namespace) -> int:

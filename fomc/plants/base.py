@@ -100,6 +100,38 @@ class Plant:
         return self.scenarios[name]
 
 
+def named_values(kind: str, names, nominal, given: Any) -> tuple[float, ...]:
+    """``given`` (None: ``nominal``; a full sequence; or a mapping name -> value overriding
+    ``nominal``) as a full tuple of finite floats; a wrong name or size is a FomcInputError naming
+    ``kind.name``."""
+    from fomc.errors import FomcInputError
+
+    names = list(names)
+    values = [float(v) for v in nominal]
+
+    def finite(field: str, value: Any) -> float:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not np.isfinite(number):
+            raise FomcInputError(field, value, "a finite number")
+        return number
+
+    if given is None:
+        return tuple(values)
+    if isinstance(given, Mapping):
+        for name, value in given.items():
+            if name not in names:
+                raise FomcInputError(f"{kind}.{name}", value, ", ".join(names))
+            values[names.index(name)] = finite(f"{kind}.{name}", value)
+        return tuple(values)
+    given = tuple(given)
+    if len(given) != len(names):
+        raise FomcInputError(kind, given, f"{len(names)} numbers ({', '.join(names)})")
+    return tuple(finite(f"{kind}[{i}]", v) for i, v in enumerate(given))
+
+
 _evaluators: dict[Plant, Callable] = {}
 
 

@@ -269,6 +269,7 @@ def run_loop(
     context=None,
     save_every: int = 1,
     state_bound: float = 1e6,
+    memory="full",
     arch: str = "cpu",
 ):
     """March B closed loops of ``plant`` from t = 0 in one engine call; returns the Solution.
@@ -278,6 +279,8 @@ def run_loop(
     (B, m) true parameters (default nominal); ``constants``: (n_c,) or (B, n_c) known constants
     (default the plant's); ``disturbances``: one :class:`~fomc.disturbance.Disturbance`, a list
     of B, or None (no disturbance). ``dt`` must be the adjusted step (:func:`adjusted_step`).
+    ``memory``: the engine's memory strategy (``"full"``, ``{"kind": "compressed", "tolerance":
+    1e-10}``, ...; see :func:`fomc.engine.memory_strategy`).
     """
     from fomc.engine import solve
 
@@ -321,5 +324,6 @@ def run_loop(
         t_end=t_end,
         save_every=save_every,
         state_bound=state_bound,
+        memory=memory,
         arch=arch,
     )

@@ -28,7 +28,12 @@ def _solve(initial=(0.1, 0.1), params=DUFFING.default_params, **changes):
         (dict(corrector_iterations=0), "corrector_iterations", ">= 1"),
         (dict(save_every=0), "save_every", ">= 1"),
         (dict(state_bound=-1.0), "state_bound", "> 0"),
-        (dict(memory="short"), "memory", "'full'"),
+        (dict(memory="short"), "memory.kind", "'full' or 'compressed'"),
+        (dict(memory={"kind": "compressed", "tolerance": 0.1}), "memory.tolerance", "<= 0.001"),
+        (dict(memory={"kind": "compressed", "tolerance": 1e-16}), "memory.tolerance", "1e-13 <="),
+        (dict(memory={"kind": "compressed", "tolerance": "tight"}), "memory.tolerance", "1e-13"),
+        (dict(memory={"kind": "compressed", "modes": 8}), "memory.modes", "['tolerance']"),
+        (dict(memory={"kind": "full", "tolerance": 1e-8}), "memory.tolerance", "for kind 'full'"),
         (dict(arch="tpu"), "arch", "cpu or cuda"),
     ],
 )

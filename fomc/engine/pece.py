@@ -54,6 +54,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
     array3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
+    memory_array = ti.types.ndarray(dtype=ti.f64, ndim=memory.state_ndim)
     codes = ti.types.ndarray(dtype=ti.i32, ndim=1)
     non_finite, out_of_bounds = int(Status.NON_FINITE), int(Status.OUT_OF_BOUNDS)
     has_state_check = state_check is not None
@@ -97,7 +98,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
     def march(
         initial_state: array2,
         params: array2,
-        memory_state: array3,
+        memory_state: memory_array,
         memory_coefficients: array1,
         past: array3,
         saved: array3,
@@ -176,7 +177,7 @@ def _kernel_for(problem: FractionalProblem, memory: MemoryStrategy) -> tuple[Cal
 
     Problems compare by identity (``eq=False``), so a problem object keys its own kernels.
     """
-    key = (problem, memory.name)
+    key = (problem, memory.kernel_key())
     fresh = key not in _kernels
     if fresh:
         _kernels[key] = _build_kernel(problem, memory)

@@ -11,20 +11,24 @@ and gives the engine two Taichi functions over it; the engine never looks inside
 
 A strategy provides (see :class:`MemoryStrategy`):
 
-1. ``prepare(alpha, n_steps, batch, n_state)`` -> ``(state, coefficients)``: a float64 array of
-   shape ``(batch, n_state, M)`` (per-trajectory storage, zeroed) and a float64 array of shape
-   ``(K,)`` (shared coefficients), M and K of the strategy's choosing;
+1. ``prepare(alpha, n_steps, batch, n_state)`` -> ``(state, coefficients)``: a zeroed float64
+   array of ``state_ndim`` dimensions holding every trajectory's storage (``full``: shape
+   ``(batch, n_state, N + 1)``) and a float64 array of shape ``(K,)`` (shared coefficients), in
+   layouts of the strategy's choosing;
 2. ``functions(n_state)`` -> ``(convolve, record)``, two ``@ti.func`` for that state size:
    ``convolve(state, coefficients, traj, n) -> (P, C)`` (two ``ti.Vector`` of n_state) and
    ``record(state, coefficients, traj, n, f)`` storing the vector ``f_n``; the engine calls
    ``record`` for n = 0, 1, ... in order, after the step to ``t_n`` is accepted;
-3. ``describe()`` -> a dict for the run's manifest.
+3. ``describe()`` -> a dict for the run's manifest, and ``kernel_key()`` -> a string that names
+   the compiled functions (strategies whose functions depend on what ``prepare`` chose, such as
+   the compressed memory's L and K, say so here).
 
 All components are summed in one pass over the past (not one pass per component) because every
 component shares the weights: one weight load serves n_state products.
 
-"full" keeps every past value (exact sums, O(N) memory and O(N) work per step). A compressed
-strategy (sum of exponentials) plugs in here without any change to the engine.
+"full" keeps every past value (exact sums, O(N) memory and O(N) work per step). "compressed" keeps
+the last L values exactly and the far past as K exponential modes fitted to a stated tolerance
+(O(L + K) memory and work per step; :mod:`fomc.engine.memory.compressed`).
 """
 
 from __future__ import annotations
@@ -43,6 +47,8 @@ class MemoryStrategy(ABC):
 
     #: Name used in study files and manifests.
     name: str
+    #: Dimensions of the per-trajectory storage array ``prepare`` returns.
+    state_ndim: int = 3
 
     @abstractmethod
     def prepare(
@@ -61,14 +67,34 @@ class MemoryStrategy(ABC):
     def describe(self) -> dict[str, Any]:
         return {"kind": self.name}
 
+    def kernel_key(self) -> str:
+        """Names the compiled code ``functions`` gives (after ``prepare``): one kernel per key."""
+        return self.name
 
-def memory_strategy(spec: str | MemoryStrategy) -> MemoryStrategy:
-    """The strategy named by ``spec`` (or ``spec`` itself when it already is one)."""
+
+def memory_strategy(spec: str | dict | MemoryStrategy) -> MemoryStrategy:
+    """The strategy ``spec`` names: ``"full"``, ``"compressed"`` (default tolerance), a table such
+    as ``{"kind": "compressed", "tolerance": 1e-10}``, or a strategy object (returned as is)."""
     if isinstance(spec, MemoryStrategy):
         return spec
+    from fomc.engine.memory.compressed import CompressedMemory
     from fomc.engine.memory.full import FullMemory
 
-    strategies: dict[str, Callable[[], MemoryStrategy]] = {"full": FullMemory}
-    if spec not in strategies:
-        raise FomcInputError("memory", spec, " or ".join(repr(k) for k in strategies))
-    return strategies[spec]()
+    strategies: dict[str, Callable[..., MemoryStrategy]] = {
+        "full": FullMemory,
+        "compressed": CompressedMemory,
+    }
+    options: dict[str, Any] = {}
+    kind = spec
+    if isinstance(spec, dict):
+        options = dict(spec)
+        kind = options.pop("kind", None)
+    if not isinstance(kind, str) or kind not in strategies:
+        raise FomcInputError("memory.kind", kind, " or ".join(repr(k) for k in strategies))
+    allowed = {"full": set(), "compressed": {"tolerance"}}[kind]
+    for key in options:
+        if key not in allowed:
+            raise FomcInputError(
+                f"memory.{key}", options[key], f"one of {sorted(allowed)} for kind {kind!r}"
+            )
+    return strategies[kind](**options)

@@ -34,12 +34,19 @@ def _parser() -> argparse.ArgumentParser:
     example.add_argument("--no-plot", action="store_true", help="skip the figure")
 
     bench = commands.add_parser(
-        "bench", help="measure the engine against the NumPy implementation and pycaputo"
+        "bench",
+        help="full vs compressed memory on the adaptive closed loop, and against the NumPy "
+        "implementation and pycaputo",
     )
     bench.add_argument(
         "--quick", action="store_true", help="small sizes only (a smoke run, not the figures)"
     )
-    bench.add_argument("--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi backend")
+    bench.add_argument(
+        "--tolerance",
+        type=float,
+        default=1e-10,
+        help="compressed memory's relative weight tolerance (default 1e-10)",
+    )
 
     from fomc import cli_simulate
 
@@ -47,6 +54,10 @@ def _parser() -> argparse.ArgumentParser:
     from fomc import chaos
 
     chaos.configure_parser(commands)
+    for command in commands.choices.values():  # every command that runs the engine
+        command.add_argument(
+            "--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi backend (default cpu)"
+        )
     return parser
 
 
@@ -66,7 +77,7 @@ def _example(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from fomc.bench import run_benchmark
 
-    run_benchmark(quick=args.quick, arch=args.arch, stream=sys.stdout)
+    run_benchmark(quick=args.quick, arch=args.arch, tolerance=args.tolerance, stream=sys.stdout)
     return 0
 
 
@@ -92,6 +103,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "chaos": _chaos,
     }
     try:
+        from fomc.engine.runtime import ensure_runtime
+
+        ensure_runtime(args.arch)  # first, so that every kernel of the command runs there
         return handlers[args.command](args)
     except FomcInputError as error:
         print(f"fomc: error: {error}", file=sys.stderr)

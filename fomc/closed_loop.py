@@ -270,7 +270,7 @@ def run_loop(
     save_every: int = 1,
     state_bound: float = 1e6,
     memory="full",
-    arch: str = "cpu",
+    arch: str | None = None,
 ):
     """March B closed loops of ``plant`` from t = 0 in one engine call; returns the Solution.
 

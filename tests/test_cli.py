@@ -50,7 +50,12 @@ def test_quick_benchmark_runs_and_reports_every_section():
     output = io.StringIO()
     results = run_benchmark(quick=True, stream=output)
     text = output.getvalue()
-    assert set(results["engine"]) == {(1, 1000), (64, 1000), (1, 3000), (64, 3000)}
-    assert all(rate > 0 for rate in results["engine"].values())
-    for phrase in ("NumPy implementation", "read bandwidth", "one task per trajectory", "layout"):
+    for memory in ("full", "compressed"):
+        assert {1000, 4000} <= set(results[memory])
+        assert all(results[memory][n]["rate"] > 0 for n in (1000, 4000))
+    # the compressed runs meet their tolerance and stay near the full-memory states
+    for tolerance, row in results["tolerances"].items():
+        assert row["max_relative_weight_error"] <= tolerance
+        assert row["state_error"] < 1e-3
+    for phrase in ("NumPy implementation", "pycaputo", "one task per trajectory", "layout"):
         assert phrase in text

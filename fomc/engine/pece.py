@@ -14,7 +14,8 @@ One kernel launch marches B trajectories: the parallel loop runs over trajectori
 inside it. Taichi's CPU backend gives each task at least 512 consecutive iterations of a parallel
 loop, so a plain ``for traj in range(B)`` runs B <= 512 trajectories on one core; the loop therefore
 runs over ``B * TASK_GRAIN`` iterations, of which every ``TASK_GRAIN``-th does one trajectory,
-which puts each trajectory in a task of its own (``fomc bench`` shows the effect).
+which puts each trajectory in a task of its own (``fomc bench`` shows the effect). On CUDA the
+loop runs over B, one GPU thread per trajectory.
 """
 
 import math
@@ -58,6 +59,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
     codes = ti.types.ndarray(dtype=ti.i32, ndim=1)
     non_finite, out_of_bounds = int(Status.NON_FINITE), int(Status.OUT_OF_BOUNDS)
     has_state_check = state_check is not None
+    grain = TASK_GRAIN if ensure_runtime().arch == "cpu" else 1
 
     @ti.func
     def store_past(past: ti.template(), traj, step, y, t, params: ti.template()):
@@ -114,9 +116,9 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
         save_every: ti.i32,
         state_bound: ti.f64,
     ):
-        for task in range(initial_state.shape[0] * TASK_GRAIN):
-            if task % TASK_GRAIN == 0:
-                traj = task // TASK_GRAIN
+        for task in range(initial_state.shape[0] * grain):
+            if task % grain == 0:
+                traj = task // grain
                 y_0 = vector(0.0)
                 for i in ti.static(range(n_state)):
                     y_0[i] = initial_state[traj, i]
@@ -234,7 +236,7 @@ def solve(
     corrector_iterations: int = 1,
     save_every: int = 1,
     state_bound: float = 1e6,
-    arch: str = "cpu",
+    arch: str | None = None,
 ) -> Solution:
     """March B trajectories of ``D^alpha y = problem.rhs`` from t = 0 to ``floor(t_end/dt) * dt``.
 
@@ -249,7 +251,7 @@ def solve(
     corrector_iterations : corrector passes per step, >= 1 (1 is PECE).
     save_every : keep the state every this many steps (>= 1); the final state is always kept.
     state_bound : a trajectory with some |y_i| > state_bound stops with status OUT_OF_BOUNDS.
-    arch : "cpu" (or "cuda" where available).
+    arch : "cpu" or "cuda"; None (default): the backend the process already runs, else "cpu".
     """
     n_steps = validate_grid(alpha, dt, t_end)
     if not isinstance(corrector_iterations, (int, np.integer)) or corrector_iterations < 1:

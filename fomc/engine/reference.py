@@ -63,17 +63,15 @@ def rhs_function(
 ) -> Callable[[float, np.ndarray], np.ndarray]:
     """``F(t, y)`` of a problem as a NumPy function, for solvers that know nothing of fomc.
 
-    A problem that reads its past (``max_delay > 0``) needs ``dt`` (times are mapped to grid steps)
-    and the caller must hand over each accepted state with ``source.accept(step, y)``; the
-    returned function then presents that history to the right-hand side as the engine would.
-    Problems with recorded aux signals are not supported here.
+    A problem that reads its past (``max_delay > 0``) or records aux signals needs ``dt`` (times
+    are mapped to grid steps) and the caller must hand over each accepted state with
+    ``source.accept(step, y)``; the returned function then presents that history (and the aux
+    signals recorded on it) to the right-hand side as the engine would.
     """
-    if problem.n_aux > 0:
-        raise ValueError(f"{problem.name} records aux signals; rhs_function cannot present them")
-    if problem.max_delay > 0 and dt is None:
+    if (problem.max_delay > 0 or problem.n_aux > 0) and dt is None:
         raise ValueError(f"{problem.name} reads its past: give dt")
     ensure_runtime()
-    evaluate_rhs, _ = _evaluators_for(problem)
+    evaluate_rhs, evaluate_aux = _evaluators_for(problem)
     rows = batch_rows("params", params, problem.n_params, 1)
     window = history_window(problem, dt) if dt is not None else 1
     past = np.zeros((1, problem.n_channels, window + 1))
@@ -84,10 +82,17 @@ def rhs_function(
         evaluate_rhs(float(t), step, np.ascontiguousarray(y, dtype=np.float64), rows, past, out)
         return out
 
+    signals = np.empty(problem.n_aux)
+
     def accept(step: int, y: np.ndarray) -> None:
-        past[0, :, step % window] = y
+        slot = step % window
+        past[0, : problem.n_state, slot] = y
+        if evaluate_aux is not None:
+            state = np.ascontiguousarray(y, dtype=np.float64)
+            evaluate_aux(step * dt, step, state, rows, past, signals)
+            past[0, problem.n_state :, slot] = signals
         if step == 0:
-            past[0, :, window] = y
+            past[0, :, window] = past[0, :, slot]
 
     source.accept = accept  # type: ignore[attr-defined]
     return source

@@ -52,9 +52,15 @@ def default_threads() -> int:
     return threads
 
 
-def ensure_runtime(arch: str = "cpu", threads: int | None = None) -> RuntimeInfo:
-    """Start Taichi once; later calls must ask for the same arch (Taichi holds one per process)."""
+def ensure_runtime(arch: str | None = None, threads: int | None = None) -> RuntimeInfo:
+    """Start Taichi once; later calls must ask for the same arch (Taichi holds one per process).
+
+    ``arch`` None: the backend already started, else "cpu". A command line that takes
+    ``--arch`` starts the runtime with it first; everything after it then runs there.
+    """
     global _current
+    if arch is None:
+        arch = _current.arch if _current is not None else "cpu"
     if arch not in ARCHES:
         raise FomcInputError("arch", arch, " or ".join(ARCHES))
     if _current is not None:
@@ -77,12 +83,28 @@ def ensure_runtime(arch: str = "cpu", threads: int | None = None) -> RuntimeInfo
         log_level="warn",
     )
     with contextlib.redirect_stdout(io.StringIO()):
+        if arch == "cuda" and (reason := cuda_unavailable()) is not None:
+            raise FomcInputError("arch", arch, f"an available backend ({reason})")
         try:
             ti.init(**options)
         except RuntimeError as error:
             raise FomcInputError("arch", arch, f"an available backend ({error})") from None
+        if ti.lang.impl.current_cfg().arch != options["arch"]:
+            raise FomcInputError("arch", arch, "an available backend (Taichi did not start it)")
     _current = RuntimeInfo(arch=arch, threads=threads)
     return _current
+
+
+def cuda_unavailable() -> str | None:
+    """Why Taichi cannot run on a CUDA GPU here (None when it can, as far as can be told)."""
+    import ctypes.util
+
+    # asked in this order so that a machine without a driver gets no warnings from Taichi's C++
+    if ctypes.util.find_library("cuda") is None and not os.path.exists("/dev/nvidiactl"):
+        return "no NVIDIA GPU driver on this machine: libcuda.so not found"
+    if not ti._lib.core.with_cuda():
+        return "Taichi cannot load CUDA here"
+    return None
 
 
 def current_runtime() -> RuntimeInfo | None:

@@ -38,6 +38,18 @@ def parse_settings(items: list[str]) -> dict[str, dict[str, object]]:
     return out
 
 
+def parse_memory(text: str) -> str | dict:
+    """``full``, ``compressed`` or ``compressed:TOLERANCE`` as a memory specification."""
+    kind, _, tolerance = text.partition(":")
+    if not tolerance:
+        return kind  # the engine names the allowed kinds if this is none of them
+    try:
+        value = float(tolerance)
+    except ValueError:
+        raise FomcInputError("--memory", text, "full, compressed or compressed:1e-10") from None
+    return {"kind": kind, "tolerance": value}
+
+
 def add_common(parser: argparse.ArgumentParser) -> None:
     from fomc.plants import plant_names
 
@@ -78,6 +90,12 @@ def configure(commands) -> None:
     simulate.add_argument("--no-disturbance", action="store_true", help="d(t) = 0")
     simulate.add_argument(
         "--save-every", type=int, default=4, help="keep every k-th step in the time series"
+    )
+    simulate.add_argument(
+        "--memory",
+        type=parse_memory,
+        default="full",
+        help="engine memory: full (default), compressed (tolerance 1e-10) or compressed:TOLERANCE"
     )
     simulate.add_argument(
         "--out", type=Path, help="output folder (default reports/simulate/SYSTEM)"
@@ -141,6 +159,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         harmonics=args.harmonics,
         disturbance=Disturbance() if args.no_disturbance else None,
         save_every=args.save_every,
+        memory=args.memory,
     )
     if args.save_every < 1:
         raise FomcInputError("--save-every", args.save_every, "an integer >= 1")

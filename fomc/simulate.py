@@ -49,6 +49,7 @@ class SimulationConfig:
     orbit_rule: str = "shadowed"
     harmonics: int = 32
     save_every: int = 4
+    memory: str | dict = "full"  # the engine's memory strategy (fomc.engine.memory_strategy)
 
 
 @dataclass
@@ -153,6 +154,9 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
             "controllers", [c.name for c in controllers], "each controller at most once"
         )
 
+    from fomc.engine import memory_strategy
+
+    memory_strategy(config.memory)  # a bad memory setting fails here, before the orbit search
     say = progress or (lambda message: None)
     say(f"searching period-{period:.4g} orbits of {plant.name} (harmonic balance)...")
     orbits = find_orbits(
@@ -185,6 +189,7 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
             disturbances=disturbance,
             period=period,
             context=context,
+            memory=config.memory,
         )
         solutions[settings.name] = solution
         metrics[settings.name] = _controller_metrics(
@@ -211,6 +216,7 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
         "steady_periods": config.steady_periods,
         "orbit_rule": config.orbit_rule,
         "controllers": {c.name: c.settings() for c in controllers},
+        "memory": next(iter(solutions.values())).memory,
     }
     return SimulationResult(
         config=config,

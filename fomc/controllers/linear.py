@@ -26,9 +26,9 @@ import taichi as ti
 
 from fomc.controllers.base import Controller, check_number, check_vector
 from fomc.errors import FomcInputError
+from fomc.orbits import series
 from fomc.plants.base import drift, evaluate_plant
 
-MAX_HARMONICS = 64
 
 
 def linearisation(plant, orbit, t: np.ndarray, theta=None, constants=None) -> np.ndarray:
@@ -101,7 +101,7 @@ class Linear(Controller):
 
     @classmethod
     def blocks(cls, plant) -> list[tuple[str, int]]:
-        return [("gains", plant.n), ("linear", 2), ("orbit", plant.n * (2 * MAX_HARMONICS + 1))]
+        return [("gains", plant.n), ("linear", 1), ("orbit", series.block_size(plant.n))]
 
     def design(self, plant, context) -> tuple[tuple[float, ...], float]:
         """(gains, Matignon margin) for the context's orbit, order and nominal model."""
@@ -121,21 +121,11 @@ class Linear(Controller):
             raise FomcInputError(
                 "linear", "no orbit", "a target UPO (the linear controller needs it)"
             )
-        orbit = context.orbit
-        if orbit.harmonics > MAX_HARMONICS:
-            raise FomcInputError(
-                "harmonics", orbit.harmonics, f"at most {MAX_HARMONICS} for linear"
-            )
         gains, _ = self.design(plant, context)
-        padded = np.zeros((plant.n, 2 * MAX_HARMONICS + 1))
-        h = orbit.harmonics
-        padded[:, 0] = orbit.coefficients[:, 0]
-        padded[:, 1 : h + 1] = orbit.coefficients[:, 1 : h + 1]
-        padded[:, MAX_HARMONICS + 1 : MAX_HARMONICS + 1 + h] = orbit.coefficients[:, h + 1 :]
         return {
             "gains": gains,
-            "linear": (1.0 if self.divide_by_g else 0.0, 2.0 * math.pi / orbit.period),
-            "orbit": padded.reshape(-1),
+            "linear": (1.0 if self.divide_by_g else 0.0,),
+            "orbit": series.encode(context.orbit, plant.n),
         }
 
     @classmethod
@@ -146,29 +136,10 @@ class Linear(Controller):
             loop.offsets["linear"],
             loop.offsets["orbit"],
         )
-        width = 2 * MAX_HARMONICS + 1
         constants, _, _, _ = loop.readers()
         gain = plant.gain
         vector_x = ti.types.vector(n, ti.f64)
-
-        @ti.func
-        def reference(t, traj, params: ti.template()):
-            """x*(t) from the series; cos/sin of k w0 t by the angle-addition recurrence."""
-            w0 = params[traj, at + 1]
-            c1, s1 = ti.cos(w0 * t), ti.sin(w0 * t)
-            ck, sk = 1.0, 0.0
-            value = vector_x(0.0)
-            for i in ti.static(range(n)):
-                value[i] = params[traj, orbit_at + i * width]
-            for k in range(MAX_HARMONICS):
-                ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-                for i in ti.static(range(n)):
-                    base = orbit_at + i * width
-                    value[i] += (
-                        params[traj, base + 1 + k] * ck
-                        + params[traj, base + 1 + MAX_HARMONICS + k] * sk
-                    )
-            return value
+        reference = series.series_function(n, orbit_at)
 
         @ti.func
         def law(t, y, traj, step, params: ti.template(), past: ti.template()):

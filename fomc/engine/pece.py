@@ -50,7 +50,8 @@ def history_window(problem: FractionalProblem, dt: float) -> int:
 def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callable:
     n_state, n_aux = problem.n_state, problem.n_aux
     vector = ti.types.vector(n_state, ti.f64)
-    rhs, aux, state_check = problem.rhs, problem.aux, problem.state_check
+    rhs, aux, state_check, observe = problem.rhs, problem.aux, problem.state_check, problem.observe
+    has_observer = observe is not None
     convolve, record = memory.functions(n_state)
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -105,6 +106,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
         past: array3,
         saved: array3,
         saved_aux: array3,
+        observed: array2,
         final_state: array2,
         status: codes,
         steps_completed: codes,
@@ -133,6 +135,8 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                 f_0 = rhs(0.0, y_0, traj, 0, params, past)
                 record(memory_state, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
+                if ti.static(has_observer):
+                    observe(0.0, y_0, traj, 0, params, past, observed)
                 y = y_0
                 completed = 0
                 for n in range(n_steps):
@@ -155,6 +159,8 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                             # a fresh name on purpose: see the scoping note in engine/problem.py
                             f_new = rhs(t, y, traj, step, params, past)
                             record(memory_state, memory_coefficients, traj, step, f_new)
+                            if ti.static(has_observer):
+                                observe(t, y, traj, step, params, past, observed)
                             if step % save_every == 0:
                                 save(
                                     saved,
@@ -271,6 +277,7 @@ def solve(
     past = np.zeros((batch, problem.n_channels, window + 1))
     saved = np.full((batch, n_steps // save_every + 1, problem.n_state), np.nan)
     saved_aux = np.full((batch, saved.shape[1], max(problem.n_aux, 1)), np.nan)
+    observed = np.tile(np.array(problem.observed_initial or (0.0,), dtype=np.float64), (batch, 1))
     final_state = np.empty((batch, problem.n_state))
     status = np.zeros(batch, dtype=np.int32)
     steps_completed = np.zeros(batch, dtype=np.int32)
@@ -279,7 +286,8 @@ def solve(
     kernel, first_call = _kernel_for(problem, strategy)
     start = time.perf_counter()
     kernel(
-        initial, rows, memory_state, coefficients, past, saved, saved_aux, final_state, status,
+        initial, rows, memory_state, coefficients, past, saved, saved_aux, observed, final_state,
+        status,
         steps_completed, n_steps, float(dt), predictor_factor, corrector_factor,
         int(corrector_iterations), int(save_every), float(state_bound),
     )  # fmt: skip
@@ -295,6 +303,8 @@ def solve(
         y=saved,
         aux=saved_aux[:, :, : problem.n_aux],
         aux_names=problem.aux_names or tuple(f"aux{j}" for j in range(problem.n_aux)),
+        observed=observed[:, : problem.n_observed],
+        observed_names=problem.observed_names,
         final_state=final_state,
         status=status,
         steps_completed=steps_completed,

@@ -21,6 +21,8 @@ class Solution:
     y : (B, S, n_state) saved states; NaN after a trajectory stopped.
     aux : (B, S, n_aux) the problem's recorded signals (a control input, say) at the saved times,
         named by ``aux_names``; NaN after a trajectory stopped.
+    observed : (B, n_observed) what the problem's ``observe`` accumulated over the accepted steps,
+        named by ``observed_names`` (empty when it observes nothing).
     final_state : (B, n_state) last accepted state of each trajectory.
     status : (B,) int32 :class:`~fomc.engine.status.Status` codes.
     steps_completed : (B,) int32 steps accepted (``n_steps`` when status is OK).
@@ -38,6 +40,8 @@ class Solution:
     y: np.ndarray
     aux: np.ndarray
     aux_names: tuple[str, ...]
+    observed: np.ndarray
+    observed_names: tuple[str, ...]
     final_state: np.ndarray
     status: np.ndarray
     steps_completed: np.ndarray

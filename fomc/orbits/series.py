@@ -1,0 +1,66 @@
+"""An orbit's Fourier series inside the parameter row, and its evaluation in a Taichi kernel.
+
+Block layout (``block_size(n)`` numbers): ``[w0, H, then for each state i the padded series
+a0, a1..a_MAX, b1..b_MAX]`` with ``MAX_HARMONICS`` slots per sine/cosine and H <= MAX_HARMONICS
+of them used. The kernel loops over the H used harmonics only, with cos/sin of k w0 t by the
+angle-addition recurrence (one cos and one sin per evaluation). Shared by the linear controller
+(its target) and the online metrics (the reference of the tracking error).
+"""
+
+from collections.abc import Callable
+
+import numpy as np
+import taichi as ti
+
+from fomc.errors import FomcInputError
+
+MAX_HARMONICS = 64
+_WIDTH = 2 * MAX_HARMONICS + 1
+
+
+def block_size(n: int) -> int:
+    return 2 + n * _WIDTH
+
+
+def encode(orbit, n: int) -> np.ndarray:
+    """The block of ``orbit`` (an :class:`~fomc.orbits.harmonic_balance.Orbit`); zeros for None
+    (the series of x* = 0, which the caller may ignore)."""
+    block = np.zeros(block_size(n))
+    if orbit is None:
+        return block
+    h = orbit.harmonics
+    if h > MAX_HARMONICS:
+        raise FomcInputError("harmonics", h, f"at most {MAX_HARMONICS} (the kernel's orbit block)")
+    padded = np.zeros((n, _WIDTH))
+    padded[:, 0] = orbit.coefficients[:, 0]
+    padded[:, 1 : h + 1] = orbit.coefficients[:, 1 : h + 1]
+    padded[:, MAX_HARMONICS + 1 : MAX_HARMONICS + 1 + h] = orbit.coefficients[:, h + 1 :]
+    block[0] = 2.0 * np.pi / orbit.period
+    block[1] = h
+    block[2:] = padded.reshape(-1)
+    return block
+
+
+def series_function(n: int, offset: int) -> Callable:
+    """``x_star(t, traj, params) -> ti.Vector(n)``: the orbit stored at ``offset`` of the row."""
+    vector_x = ti.types.vector(n, ti.f64)
+    series_at = offset + 2
+
+    @ti.func
+    def x_star(t, traj, params: ti.template()):
+        w0 = params[traj, offset]
+        harmonics = ti.i32(params[traj, offset + 1])
+        c1, s1 = ti.cos(w0 * t), ti.sin(w0 * t)
+        ck, sk = 1.0, 0.0
+        value = vector_x(0.0)
+        for i in ti.static(range(n)):
+            value[i] = params[traj, series_at + i * _WIDTH]
+        for k in range(harmonics):
+            ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
+            for i in ti.static(range(n)):
+                cosine_at = series_at + i * _WIDTH + 1
+                sine_at = cosine_at + MAX_HARMONICS
+                value[i] += params[traj, cosine_at + k] * ck + params[traj, sine_at + k] * sk
+        return value
+
+    return x_star

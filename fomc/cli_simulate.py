@@ -95,7 +95,7 @@ def configure(commands) -> None:
         "--memory",
         type=parse_memory,
         default="full",
-        help="engine memory: full (default), compressed (tolerance 1e-10) or compressed:TOLERANCE"
+        help="engine memory: full (default), compressed (tolerance 1e-10) or compressed:TOLERANCE",
     )
     simulate.add_argument(
         "--out", type=Path, help="output folder (default reports/simulate/SYSTEM)"

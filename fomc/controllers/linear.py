@@ -30,7 +30,6 @@ from fomc.orbits import series
 from fomc.plants.base import drift, evaluate_plant
 
 
-
 def linearisation(plant, orbit, t: np.ndarray, theta=None, constants=None) -> np.ndarray:
     """(len(t), n): a_i(t) = d(f + F^T theta)/dx_i along the orbit (central differences)."""
     states = orbit(t)

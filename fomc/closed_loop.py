@@ -23,6 +23,8 @@ import numpy as np
 import taichi as ti
 
 from fomc import disturbance as disturbance_module
+from fomc import loop_metrics
+from fomc import orbit_series as series
 from fomc.controllers.base import Controller
 from fomc.engine.problem import FractionalProblem, past_value
 from fomc.errors import FomcInputError
@@ -126,9 +128,20 @@ class ClosedLoop:
     layout: LoopLayout
 
     def params_row(
-        self, settings: Controller, *, theta, constants, disturbance, dt: float, context=None
+        self,
+        settings: Controller,
+        *,
+        theta,
+        constants,
+        disturbance,
+        dt: float,
+        context=None,
+        metrics: list | None = None,
+        reference=None,
     ) -> np.ndarray:
-        """One trajectory's parameter row. ``dt`` must already be the adjusted step."""
+        """One trajectory's parameter row. ``dt`` must already be the adjusted step. A loop that
+        observes metrics needs ``metrics`` (:func:`fomc.loop_metrics.block`) and optionally the
+        ``reference`` orbit of the tracking error."""
         delay_steps = round(self.period / dt)
         t_on = switch_on_time(settings, self.plant, self.period)
         u_max = NO_SATURATION if settings.u_max is None else settings.u_max
@@ -139,7 +152,17 @@ class ClosedLoop:
             "loop": (delay_steps, delay_steps * dt, t_on, u_max),
         }
         values.update(settings.encode(self.plant, context))
+        if "metrics" in self.layout.offsets:
+            if metrics is None:
+                raise ValueError("this loop observes metrics: give metrics=loop_metrics.block(...)")
+            values["metrics"] = metrics
+            values["reference"] = series.encode(reference, self.plant.n)
         return self.layout.row(values)
+
+    def columns(self, name: str) -> slice:
+        """Where block ``name`` sits in the parameter row."""
+        start = self.layout.offsets[name]
+        return slice(start, start + self.layout.sizes[name])
 
     def initial_state(self, settings: Controller, x0) -> np.ndarray:
         return np.array([*np.asarray(x0, dtype=np.float64), *settings.initial_extra(self.plant)])
@@ -149,18 +172,24 @@ _loops: dict[tuple[str, str, float], ClosedLoop] = {}
 
 
 def closed_loop(
-    plant: Plant, controller: type[Controller], period: float | None = None
+    plant: Plant,
+    controller: type[Controller],
+    period: float | None = None,
+    observe_metrics: bool = False,
 ) -> ClosedLoop:
     """The closed loop of ``plant`` under ``controller`` with UPO period ``period`` (default the
-    plant's), built once per (plant, controller, period): the period sizes the history ring."""
+    plant's), built once per (plant, controller, period, observe_metrics): the period sizes the
+    history ring; ``observe_metrics`` adds the in-kernel metrics of :mod:`fomc.loop_metrics`."""
     period = float(plant.period if period is None else period)
-    key = (plant.name, controller.name, period)
+    key = (plant.name, controller.name, period, observe_metrics)
     if key not in _loops:
-        _loops[key] = _build(plant, controller, period)
+        _loops[key] = _build(plant, controller, period, observe_metrics)
     return _loops[key]
 
 
-def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedLoop:
+def _build(
+    plant: Plant, controller: type[Controller], period: float, observe_metrics: bool
+) -> ClosedLoop:
     n, m = plant.n, plant.m
     extra_names = controller.state_names(plant)
     n_extra = len(extra_names)
@@ -171,6 +200,11 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
     loop_at = layout.add("loop", 4)
     for name, size in controller.blocks(plant):
         layout.add(name, size)
+    observe = None
+    if observe_metrics:
+        metrics_at = layout.add("metrics", loop_metrics.BLOCK_SIZE)
+        reference_at = layout.add("reference", series.block_size(n))
+        observe = loop_metrics.build_observer(n, n + n_extra, loop_at, metrics_at, reference_at)
 
     n_total = n + n_extra
     vector_total = ti.types.vector(n_total, ti.f64)
@@ -247,6 +281,9 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         aux=aux,
         aux_names=("u", "S"),
         state_check=state_check,
+        observe=observe,
+        observed_initial=loop_metrics.INITIAL if observe_metrics else (),
+        observed_names=loop_metrics.NAMES if observe_metrics else (),
         description=f"{plant.description}, controller {controller.name}",
     )
     return ClosedLoop(
@@ -270,6 +307,8 @@ def run_loop(
     save_every: int = 1,
     state_bound: float = 1e6,
     memory="full",
+    metrics: "loop_metrics.MetricSettings | None" = None,
+    reference=None,
     arch: str | None = None,
 ):
     """March B closed loops of ``plant`` from t = 0 in one engine call; returns the Solution.
@@ -280,40 +319,50 @@ def run_loop(
     (default the plant's); ``disturbances``: one :class:`~fomc.disturbance.Disturbance`, a list
     of B, or None (no disturbance). ``dt`` must be the adjusted step (:func:`adjusted_step`).
     ``memory``: the engine's memory strategy (``"full"``, ``{"kind": "compressed", "tolerance":
-    1e-10}``, ...; see :func:`fomc.engine.memory_strategy`).
+    1e-10}``, ...; see :func:`fomc.engine.memory_strategy`). ``disturbances`` may also be a
+    (B, block) array of :meth:`~fomc.disturbance.Disturbance.row` rows.
+    ``metrics``: compute the metrics of :mod:`fomc.loop_metrics` in the kernel
+    (``Solution.observed``; :func:`fomc.loop_metrics.summarize` turns them into a table), with
+    ``reference`` (an orbit, or None) for the tracking error.
     """
     from fomc.engine import solve
+    from fomc.engine.pece import validate_grid
 
     x0 = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
     batch = x0.shape[0]
     each = list(settings) if isinstance(settings, Sequence) else [settings] * batch
     if len(each) != batch or len({type(s) for s in each}) != 1:
         raise ValueError(f"settings: one controller class, 1 or {batch} settings")
-    loop = closed_loop(plant, type(each[0]), period)
-    for s in dict.fromkeys(each):
-        s.check(plant, alpha)
+    loop = closed_loop(plant, type(each[0]), period, observe_metrics=metrics is not None)
+    n_steps = validate_grid(alpha, dt, t_end)
 
     def rows_of(value, default, width):
         value = default if value is None else value
         return np.broadcast_to(np.asarray(value, dtype=np.float64), (batch, width))
 
-    theta_rows = rows_of(theta, plant.theta, plant.m)
-    constant_rows = rows_of(constants, plant.constants, len(plant.constants))
+    # the controller's blocks (a gain design for the linear law) once per distinct settings
+    templates = {}
+    for unique in dict.fromkeys(each):
+        unique.check(plant, alpha)
+        block = None
+        if metrics is not None:
+            t_on = switch_on_time(unique, plant, loop.period)
+            block = loop_metrics.block(
+                metrics, t_on=t_on, dt=dt, n_steps=n_steps, reference=reference
+            )
+        templates[unique] = loop.params_row(
+            unique, theta=plant.theta, constants=plant.constants,
+            disturbance=disturbance_module.Disturbance(), dt=dt, context=context, metrics=block,
+            reference=reference,
+        )  # fmt: skip
+    rows = np.stack([templates[s] for s in each])
+    rows[:, loop.columns("theta")] = rows_of(theta, plant.theta, plant.m)
+    rows[:, loop.columns("constants")] = rows_of(constants, plant.constants, len(plant.constants))
     if disturbances is None or isinstance(disturbances, disturbance_module.Disturbance):
         disturbances = [disturbances or disturbance_module.Disturbance()] * batch
-    rows = np.stack(
-        [
-            loop.params_row(
-                each[b],
-                theta=theta_rows[b],
-                constants=constant_rows[b],
-                disturbance=disturbances[b],
-                dt=dt,
-                context=context,
-            )
-            for b in range(batch)
-        ]
-    )
+    if not isinstance(disturbances, np.ndarray):
+        disturbances = np.array([d.row() for d in disturbances])
+    rows[:, loop.columns("disturbance")] = disturbances
     initial = np.stack([loop.initial_state(each[b], x0[b]) for b in range(batch)])
     return solve(
         loop.problem,

@@ -24,9 +24,9 @@ from typing import ClassVar
 import numpy as np
 import taichi as ti
 
+from fomc import orbit_series as series
 from fomc.controllers.base import Controller, check_number, check_vector
 from fomc.errors import FomcInputError
-from fomc.orbits import series
 from fomc.plants.base import drift, evaluate_plant
 
 

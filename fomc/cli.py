@@ -54,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     from fomc import chaos
 
     chaos.configure_parser(commands)
+    from fomc import cli_study
+
+    cli_study.configure(commands)
     for command in commands.choices.values():  # every command that runs the engine
         command.add_argument(
             "--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi backend (default cpu)"
@@ -93,9 +96,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    from fomc import cli_simulate
+    from fomc import cli_simulate, cli_study
 
     handlers = {
+        "validate": cli_study.run_validate,
+        "run": cli_study.run_run,
         "example": _example,
         "bench": _bench,
         "simulate": cli_simulate.run_simulate,
@@ -108,7 +113,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         ensure_runtime(args.arch)  # first, so that every kernel of the command runs there
         return handlers[args.command](args)
     except FomcInputError as error:
-        print(f"fomc: error: {error}", file=sys.stderr)
+        for line in str(error).splitlines():
+            print(f"fomc: error: {line}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("fomc: interrupted", file=sys.stderr)

@@ -1,0 +1,60 @@
+"""``fomc validate STUDY.toml`` and ``fomc run STUDY.toml [--out DIR] [--resume | --force]``."""
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def configure(commands) -> None:
+    validate = commands.add_parser("validate", help="check a study file without running it")
+    validate.add_argument("study", type=Path, help="study file (TOML)")
+    run = commands.add_parser("run", help="run a Monte Carlo study into a results store")
+    run.add_argument("study", type=Path, help="study file (TOML)")
+    run.add_argument("--out", type=Path, help="results folder (default reports/<study name>)")
+    group = run.add_mutually_exclusive_group()
+    group.add_argument("--resume", action="store_true", help="compute only the missing chunks")
+    group.add_argument("--force", action="store_true", help="discard a previous run in --out")
+    run.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _describe(study) -> str:
+    cell = study.cells[0]
+    axes = ", ".join(f"{path} in {len({c.coordinates[path] for c in study.cells})} values"
+                     for path in cell.coordinates) or "no sweep"  # fmt: skip
+    return (
+        f"study {study.name!r}: {study.trajectories} trajectories x {len(study.cells)} cell(s) "
+        f"({axes}) x {len(cell.controllers)} controller(s) ({', '.join(cell.controllers)}); "
+        f"{cell.system}, alpha = {cell.alpha:g}, T = {cell.period:.6g} s, dt = {cell.dt:.6g} s "
+        f"({cell.delay_steps} steps per T), t_end = {cell.t_end:.6g} s, control on at "
+        f"{cell.control_on:.6g} s; seed {study.seed}, digest {study.digest}"
+    )
+
+
+def run_validate(args: argparse.Namespace) -> int:
+    from fomc.study.config import load_study
+
+    study = load_study(args.study)
+    print(f"ok: {_describe(study)}")
+    return 0
+
+
+def run_run(args: argparse.Namespace) -> int:
+    from fomc.study.config import load_study
+    from fomc.study.progress import Progress
+    from fomc.study.run import run_study
+
+    study = load_study(args.study)
+    out = args.out or Path("reports") / study.name
+    say = (lambda message: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
+    say(_describe(study))
+    command = " ".join(["fomc", *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
+    summary = run_study(
+        study, out, resume=args.resume, force=args.force,
+        progress=None if args.quiet else Progress(), say=say, command=command,
+    )  # fmt: skip
+    print(
+        f"wrote {out / 'trajectories.parquet'}: {summary.rows} rows ({summary.chunks_run} chunks "
+        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s; engine "
+        f"{summary.rate:.3g} trajectory-steps/s"
+    )
+    return 0

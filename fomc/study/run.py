@@ -1,0 +1,341 @@
+"""Run a study: sampled scenarios -> the engine in chunks -> per-trajectory rows -> the store.
+
+The results store (``reports/<name>/`` unless told otherwise):
+
+- ``manifest.json``: the resolved study and its digest, versions, platform, the step used and the
+  orbit of every cell, the chunk plan, start and end times;
+- ``chunks/cellCCCC_trajTTTTTTTT.parquet``: one file per chunk (a range of trajectory indices of
+  one cell, every controller), written to a temporary name and renamed, so that a file that
+  exists is complete whatever happens to the process;
+- ``trajectories.parquet``: every chunk gathered in plan order (one row per trajectory and
+  controller), written the same way at the end;
+- ``samples.parquet``: decimated time series of the first ``engine.samples`` trajectories of each
+  cell, for the report's figures.
+
+``--resume`` computes only the chunks whose file is missing; the table it gathers is the one an
+uninterrupted run writes, bit for bit, because a trajectory depends on (seed, cell, index) alone
+and the engine's result for a trajectory does not depend on the batch it runs in.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from fomc.errors import FomcInputError
+from fomc.json_output import write_json
+from fomc.study.config import Cell, Study
+from fomc.study.sampling import sample
+
+MANIFEST = "manifest.json"
+TABLE = "trajectories.parquet"
+SAMPLES = "samples.parquet"
+#: Columns every row has, in order (then the sweep coordinates and the sampled values).
+METRIC_COLUMNS = (
+    "converged", "convergence_time", "periodicity_time", "steady_state_error",
+    "periodicity_error", "control_rms", "control_peak", "control_steady_rms", "k_hat_final",
+    "state_peak", "steps_completed",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Chunk:
+    cell: int
+    start: int
+    stop: int
+
+    @property
+    def file_name(self) -> str:
+        return f"cell{self.cell:04d}_traj{self.start:08d}.parquet"
+
+
+@dataclass
+class RunSummary:
+    out: Path
+    rows: int
+    chunks_run: int
+    chunks_reused: int
+    seconds: float
+    kernel_seconds: float
+    trajectory_steps: int
+
+    @property
+    def rate(self) -> float:
+        return self.trajectory_steps / self.kernel_seconds if self.kernel_seconds else 0.0
+
+
+def plan(study: Study) -> list[Chunk]:
+    return [
+        Chunk(cell.index, start, min(start + study.chunk, study.trajectories))
+        for cell in study.cells
+        for start in range(0, study.trajectories, study.chunk)
+    ]
+
+
+@dataclass
+class _CellContext:
+    cell: Cell
+    plant: object
+    context: object
+    reference: object
+    orbit: dict
+
+
+def _prepare_cell(cell: Cell, say: Callable[[str], None]) -> _CellContext:
+    from fomc.controllers.base import Context
+    from fomc.orbits import find_orbits
+    from fomc.plants import get_plant
+
+    plant = get_plant(cell.system)
+    say(f"cell {cell.index}: period-{cell.period:.4g} orbits of {plant.name} (harmonic balance)")
+    search = find_orbits(
+        plant, alpha=cell.alpha, period=cell.period, theta=plant.theta, constants=cell.constants,
+        harmonics=cell.harmonics, rule=cell.orbit_rule, dt=cell.dt,
+    )  # fmt: skip
+    target = search.target if search.target_index is not None else None
+    for name, settings in cell.controllers.items():
+        if settings.needs_orbit and target is None:
+            raise FomcInputError(
+                f"controllers.{name}", "no unstable period-T orbit found in cell "
+                f"{cell.index}", "a plant with a UPO to target (see fomc upo)",
+            )  # fmt: skip
+    context = Context(orbit=target, alpha=cell.alpha, nominal_theta=plant.theta,
+                      constants=cell.constants)  # fmt: skip
+    orbit = {"found": len(search.orbits), "target_index": search.target_index}
+    if target is not None:
+        orbit.update(harmonics=target.harmonics, residual=target.residual,
+                     amplitude=target.amplitude())  # fmt: skip
+    return _CellContext(cell, plant, context, target, orbit)
+
+
+def run_chunk(
+    study: Study, prepared: _CellContext, chunk: Chunk, memory
+) -> tuple[pd.DataFrame, float]:
+    """The rows of one chunk (every controller on the same scenarios) and the kernel seconds."""
+    from fomc import loop_metrics
+    from fomc.closed_loop import run_loop
+    from fomc.engine.status import describe
+
+    cell, plant = prepared.cell, prepared.plant
+    scenarios = sample(study.seed, cell, np.arange(chunk.start, chunk.stop))
+    sampled = scenarios.columns(plant)
+    settings = loop_metrics.MetricSettings(cell.tolerance, cell.steady_steps)
+    frames, kernel_seconds = [], 0.0
+    for name, controller in cell.controllers.items():
+        solution = run_loop(
+            plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,
+            dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
+            disturbances=scenarios.disturbance, period=cell.period, context=prepared.context,
+            save_every=max(1, round(cell.t_end / cell.dt)), memory=memory, metrics=settings,
+            reference=prepared.reference,
+        )  # fmt: skip
+        kernel_seconds += solution.wall_seconds
+        first_on = loop_metrics.on_step(controller.t_on, cell.dt)
+        metrics = loop_metrics.summarize(
+            solution, dt=cell.dt, first_on=first_on, has_reference=prepared.reference is not None
+        )
+        convergence = metrics.get("convergence_time", np.full(solution.batch, np.nan))
+        k_hat = np.full(solution.batch, np.nan)
+        if "k_hat" in solution.state_names:
+            k_hat = solution.final_state[:, solution.state_names.index("k_hat")]
+        columns = {
+            "cell": np.full(solution.batch, cell.index),
+            **{path: np.full(solution.batch, value) for path, value in cell.coordinates.items()},
+            "trajectory": scenarios.indices,
+            "controller": np.full(solution.batch, name),
+            "status": np.array([describe(int(code)) for code in solution.status]),
+            "converged": np.isfinite(convergence),
+            "convergence_time": convergence,
+            "periodicity_time": metrics["periodicity_time"],
+            "steady_state_error": metrics.get(
+                "steady_state_error", np.full(solution.batch, np.nan)
+            ),
+            "periodicity_error": metrics["periodicity_error"],
+            "control_rms": metrics["control_rms"],
+            "control_peak": metrics["control_peak"],
+            "control_steady_rms": metrics["control_steady_rms"],
+            "k_hat_final": np.where(solution.status == 0, k_hat, np.nan),
+            "state_peak": metrics["state_peak"],
+            "steps_completed": solution.steps_completed,
+            **sampled,
+        }
+        frames.append(pd.DataFrame(columns))
+    return pd.concat(frames, ignore_index=True), kernel_seconds
+
+
+def _atomic_parquet(frame: pd.DataFrame, path: Path) -> None:
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    frame.to_parquet(temporary, index=False)
+    with open(temporary, "rb") as handle:
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+
+
+def _versions() -> dict:
+    import taichi as ti
+
+    import fomc
+
+    return {
+        "fomc": fomc.__version__,
+        "taichi": ".".join(map(str, ti.__version__)),
+        "numpy": np.__version__,
+        "pandas": pd.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+    }
+
+
+def _now() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def run_study(
+    study: Study,
+    out: Path,
+    *,
+    resume: bool = False,
+    force: bool = False,
+    progress=None,
+    say: Callable[[str], None] = lambda message: None,
+    command: str = "",
+) -> RunSummary:
+    """Run (or resume) ``study`` into the store at ``out``; see the module docstring."""
+    from fomc.engine.runtime import ensure_runtime
+
+    started = time.perf_counter()
+    out = Path(out)
+    chunks_dir = out / "chunks"
+    manifest_path = out / MANIFEST
+    if manifest_path.exists():
+        previous = json.loads(manifest_path.read_text())
+        if resume and previous.get("digest") != study.digest:
+            raise FomcInputError(
+                "--resume", str(out), f"a store of the same study: it holds digest "
+                f"{previous.get('digest')}, this study is {study.digest} (the study changed; "
+                "run it into another --out, or start over with --force)",
+            )  # fmt: skip
+        if not resume and not force:
+            raise FomcInputError(
+                "--out", str(out), "a folder without a study run (it has one: --resume to "
+                "continue it, --force to start over)",
+            )  # fmt: skip
+    elif resume:
+        say(f"nothing to resume in {out}: starting")
+    if force and chunks_dir.exists():
+        for stale in chunks_dir.glob("*.parquet"):
+            stale.unlink()
+    chunks_dir.mkdir(parents=True, exist_ok=True)
+    runtime = ensure_runtime()
+    chunk_plan = plan(study)
+    done = {path.name for path in chunks_dir.glob("*.parquet")} if resume else set()
+    manifest = {
+        "study": study.name,
+        "digest": study.digest,
+        "command": command,
+        "source": study.source,
+        "seed": study.seed,
+        "trajectories_per_cell": study.trajectories,
+        "controllers": list(study.cells[0].controllers),
+        "memory": study.memory,
+        "versions": _versions(),
+        "arch": runtime.arch,
+        "threads": runtime.threads,
+        "started": _now(),
+        "finished": None,
+        "cells": [],
+        "chunks": [chunk.file_name for chunk in chunk_plan],
+    }
+    prepared = {}
+    for cell in study.cells:
+        prepared[cell.index] = _prepare_cell(cell, say)
+        manifest["cells"].append(
+            {
+                "index": cell.index, "coordinates": cell.coordinates, "system": cell.system,
+                "scenario": cell.scenario, "alpha": cell.alpha, "period": cell.period,
+                "dt": cell.dt, "delay_steps": cell.delay_steps, "t_end": cell.t_end,
+                "control_on": cell.control_on, "steps": int(round(cell.t_end / cell.dt)),
+                "orbit": prepared[cell.index].orbit,
+                "controllers": {n: c.settings() for n, c in cell.controllers.items()},
+            }
+        )  # fmt: skip
+    write_json(manifest_path, manifest, indent=1)
+
+    reused = sum(chunk.file_name in done for chunk in chunk_plan)
+    kernel_seconds, trajectory_steps, finished = 0.0, 0, 0
+    if progress is not None:
+        progress.start(total_trajectories=study.trajectories * len(study.cells), already=sum(
+            c.stop - c.start for c in chunk_plan if c.file_name in done))  # fmt: skip
+    for chunk in chunk_plan:
+        if chunk.file_name in done:
+            continue
+        cell = prepared[chunk.cell]
+        frame, seconds = run_chunk(study, cell, chunk, study.memory)
+        _atomic_parquet(frame, chunks_dir / chunk.file_name)
+        kernel_seconds += seconds
+        steps = (chunk.stop - chunk.start) * len(cell.cell.controllers)
+        trajectory_steps += steps * int(round(cell.cell.t_end / cell.cell.dt))
+        finished += 1
+        if progress is not None:
+            progress.advance(chunk.stop - chunk.start)
+    if progress is not None:
+        progress.finish()
+
+    table = pd.concat(
+        [pd.read_parquet(chunks_dir / chunk.file_name) for chunk in chunk_plan], ignore_index=True
+    )
+    _atomic_parquet(table, out / TABLE)
+    if study.samples:
+        say(f"sample time series: {study.samples} trajectories per cell, every "
+            f"{study.sample_every} steps")  # fmt: skip
+        _atomic_parquet(_samples(study, prepared), out / SAMPLES)
+    seconds = time.perf_counter() - started
+    manifest.update(
+        finished=_now(), seconds=seconds, chunks_run=finished, chunks_reused=reused,
+        kernel_seconds=kernel_seconds, rows=len(table),
+    )  # fmt: skip
+    write_json(manifest_path, manifest, indent=1)
+    return RunSummary(out, len(table), finished, reused, seconds, kernel_seconds, trajectory_steps)
+
+
+def _samples(study: Study, prepared: dict) -> pd.DataFrame:
+    """Decimated time series of trajectories 0 .. samples-1 of every cell, every controller."""
+    from fomc.closed_loop import run_loop
+
+    frames = []
+    for cell_context in prepared.values():
+        cell, plant = cell_context.cell, cell_context.plant
+        scenarios = sample(study.seed, cell, np.arange(study.samples))
+        for name, controller in cell.controllers.items():
+            solution = run_loop(
+                plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,
+                dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
+                disturbances=scenarios.disturbance, period=cell.period,
+                context=cell_context.context, save_every=study.sample_every, memory=study.memory,
+            )  # fmt: skip
+            reference = None
+            if cell_context.reference is not None:
+                reference = cell_context.reference(solution.t)
+            for b, index in enumerate(scenarios.indices):
+                frame = {
+                    "cell": cell.index, "trajectory": int(index), "controller": name,
+                    "t": solution.t,
+                }  # fmt: skip
+                for i in range(plant.n):
+                    frame[f"x{i + 1}"] = solution.y[b, :, i]
+                    if reference is not None:
+                        frame[f"x{i + 1}_upo"] = reference[:, i]
+                frame["u"] = solution.aux[b, :, 0]
+                frames.append(pd.DataFrame(frame))
+    return pd.concat(frames, ignore_index=True)

@@ -101,6 +101,13 @@ def configure(commands) -> None:
         "--out", type=Path, help="output folder (default reports/simulate/SYSTEM)"
     )
     simulate.add_argument("--no-plot", action="store_true", help="skip the figures")
+    simulate.add_argument(
+        "--from", dest="from_store", type=Path,
+        help="replay one trajectory of a study's results folder (with --trajectory, --controller)",
+    )  # fmt: skip
+    simulate.add_argument("--trajectory", type=int, help="with --from: the trajectory index")
+    simulate.add_argument("--controller", help="with --from: the controller's name in the study")
+    simulate.add_argument("--cell", type=int, default=0, help="with --from: the sweep cell")
 
     upo = commands.add_parser("upo", help="find the period-T orbits of a plant and draw them")
     add_common(upo)
@@ -126,6 +133,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     from fomc.plants import get_plant
     from fomc.simulate import SimulationConfig, simulate
 
+    if args.from_store is not None:
+        return _replay(args)
     plant = get_plant(args.system)
     scenario = plant.scenario(args.scenario)
     overrides = parse_settings(args.set)
@@ -165,6 +174,25 @@ def run_simulate(args: argparse.Namespace) -> int:
         raise FomcInputError("--save-every", args.save_every, "an integer >= 1")
     result = simulate(config, progress=lambda m: print(m, file=sys.stderr))
     out = args.out or Path("reports/simulate") / plant.name
+    print(result.summary())
+    for path in result.write(out, plot=not args.no_plot):
+        print(f"wrote {path}")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from fomc.simulate import simulate
+    from fomc.study.replay import replay_config
+
+    if args.trajectory is None or args.controller is None:
+        raise FomcInputError("--from", str(args.from_store), "with --trajectory I --controller C")
+    config = replay_config(
+        args.from_store, cell=args.cell, trajectory=args.trajectory, controller=args.controller
+    )
+    result = simulate(config, progress=lambda m: print(m, file=sys.stderr))
+    out = args.out or Path(args.from_store) / "replay" / (
+        f"cell{args.cell}_trajectory{args.trajectory}_{args.controller}"
+    )
     print(result.summary())
     for path in result.write(out, plot=not args.no_plot):
         print(f"wrote {path}")

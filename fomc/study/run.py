@@ -12,6 +12,10 @@ The results store (``reports/<name>/`` unless told otherwise):
 - ``samples.parquet``: decimated time series of the first ``engine.samples`` trajectories of each
   cell, for the report's figures.
 
+Times in the table (``convergence_time``: tracking error to the reference UPO below the tolerance
+for good; ``periodicity_time``: the same for ||x(t) - x(t - T)||) are seconds after the
+controller's switch-on, NaN when it never happens within the horizon.
+
 ``--resume`` computes only the chunks whose file is missing; the table it gathers is the one an
 uninterrupted run writes, bit for bit, because a trajectory depends on (seed, cell, index) alone
 and the engine's result for a trajectory does not depend on the batch it runs in.
@@ -143,7 +147,9 @@ def run_chunk(
         metrics = loop_metrics.summarize(
             solution, dt=cell.dt, first_on=first_on, has_reference=prepared.reference is not None
         )
+        # times after switch-on: what a comparison across switch-on times needs
         convergence = metrics.get("convergence_time", np.full(solution.batch, np.nan))
+        convergence = convergence - controller.t_on
         k_hat = np.full(solution.batch, np.nan)
         if "k_hat" in solution.state_names:
             k_hat = solution.final_state[:, solution.state_names.index("k_hat")]
@@ -155,7 +161,7 @@ def run_chunk(
             "status": np.array([describe(int(code)) for code in solution.status]),
             "converged": np.isfinite(convergence),
             "convergence_time": convergence,
-            "periodicity_time": metrics["periodicity_time"],
+            "periodicity_time": metrics["periodicity_time"] - controller.t_on,
             "steady_state_error": metrics.get(
                 "steady_state_error", np.full(solution.batch, np.nan)
             ),
@@ -292,9 +298,7 @@ def run_study(
     if progress is not None:
         progress.finish()
 
-    table = pd.concat(
-        [pd.read_parquet(chunks_dir / chunk.file_name) for chunk in chunk_plan], ignore_index=True
-    )
+    table = _gather(study, [chunks_dir / chunk.file_name for chunk in chunk_plan])
     _atomic_parquet(table, out / TABLE)
     if study.samples:
         say(f"sample time series: {study.samples} trajectories per cell, every "
@@ -307,6 +311,15 @@ def run_study(
     )  # fmt: skip
     write_json(manifest_path, manifest, indent=1)
     return RunSummary(out, len(table), finished, reused, seconds, kernel_seconds, trajectory_steps)
+
+
+def _gather(study: Study, paths: list[Path]) -> pd.DataFrame:
+    """Every chunk, in the canonical order: cell, controller (study order), trajectory."""
+    table = pd.concat([pd.read_parquet(path) for path in paths], ignore_index=True)
+    order = {name: position for position, name in enumerate(study.cells[0].controllers)}
+    table["_controller_order"] = table["controller"].map(order)
+    table = table.sort_values(["cell", "_controller_order", "trajectory"], kind="stable")
+    return table.drop(columns="_controller_order").reset_index(drop=True)
 
 
 def _samples(study: Study, prepared: dict) -> pd.DataFrame:

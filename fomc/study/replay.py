@@ -1,0 +1,57 @@
+"""One trajectory of a study, rebuilt from its results store as a ``fomc simulate`` run.
+
+The store's manifest holds the study as it was run; the trajectory's scenario is sampled again
+from (seed, cell, index), which gives exactly the values in its row, so the replay is the run
+the table summarises, with the full time series and the figures of ``fomc simulate``.
+"""
+
+import json
+from pathlib import Path
+
+from fomc.disturbance import MAX_TONES, Disturbance
+from fomc.errors import FomcInputError
+from fomc.simulate import SimulationConfig
+from fomc.study.config import study_from_mapping
+from fomc.study.run import MANIFEST
+from fomc.study.sampling import sample
+
+
+def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -> SimulationConfig:
+    manifest_path = Path(store) / MANIFEST
+    if not manifest_path.exists():
+        raise FomcInputError("--from", str(store), "a study's results folder (with manifest.json)")
+    manifest = json.loads(manifest_path.read_text())
+    study = study_from_mapping(manifest["source"])
+    if not 0 <= cell < len(study.cells):
+        raise FomcInputError("--cell", cell, f"0 .. {len(study.cells) - 1}")
+    if not 0 <= trajectory < study.trajectories:
+        raise FomcInputError("--trajectory", trajectory, f"0 .. {study.trajectories - 1}")
+    chosen = study.cells[cell]
+    if controller not in chosen.controllers:
+        raise FomcInputError("--controller", controller, ", ".join(chosen.controllers))
+    scenario = sample(study.seed, chosen, [trajectory])
+    row = scenario.disturbance[0]
+    tones = tuple(
+        tuple(float(v) for v in row[1 + 3 * k : 4 + 3 * k])
+        for k in range(MAX_TONES)
+        if row[1 + 3 * k] != 0.0
+    )
+    return SimulationConfig(
+        system=chosen.system,
+        scenario=chosen.scenario,
+        controllers=(chosen.controllers[controller],),
+        alpha=chosen.alpha,
+        period=chosen.period,
+        constants=chosen.constants,
+        theta=tuple(scenario.theta[0]),
+        initial_state=tuple(scenario.initial_state[0]),
+        disturbance=Disturbance(bias=float(row[0]), tones=tones),
+        dt=chosen.dt,
+        t_end=chosen.t_end,
+        tolerance=chosen.tolerance,
+        steady_periods=max(1, round(chosen.steady_steps / chosen.delay_steps)),
+        orbit_rule=chosen.orbit_rule,
+        harmonics=chosen.harmonics,
+        save_every=1,
+        memory=study.memory,
+    )

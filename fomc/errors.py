@@ -10,6 +10,8 @@ class FomcInputError(ValueError):
     """
 
     def __init__(self, field: str, given: object, allowed: str) -> None:
+        if not field.isprintable():  # a key read from a file may hold a newline: keep one line
+            field = repr(field)
         self.field = field
         self.given = given
         self.allowed = allowed

@@ -111,7 +111,7 @@ def named_values(kind: str, names, nominal, given: Any) -> tuple[float, ...]:
 
     def finite(field: str, value: Any) -> float:
         try:
-            number = float(value)
+            number = float("nan") if isinstance(value, bool) else float(value)
         except (TypeError, ValueError):
             number = float("nan")
         if not np.isfinite(number):
@@ -126,6 +126,8 @@ def named_values(kind: str, names, nominal, given: Any) -> tuple[float, ...]:
                 raise FomcInputError(f"{kind}.{name}", value, ", ".join(names))
             values[names.index(name)] = finite(f"{kind}.{name}", value)
         return tuple(values)
+    if not isinstance(given, (list, tuple, np.ndarray)):
+        raise FomcInputError(kind, given, f"a table of name = value or {len(names)} numbers")
     given = tuple(given)
     if len(given) != len(names):
         raise FomcInputError(kind, given, f"{len(names)} numbers ({', '.join(names)})")

@@ -281,6 +281,11 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
             )  # fmt: skip
         except FomcInputError as error:
             check.errors.append(error)
+    if plant.forcing_constant is not None:
+        forcing = constants[plant.constant_names.index(plant.forcing_constant)]
+        if forcing == 0.0:
+            check.fail(f"plant.constants.{plant.forcing_constant}", forcing, "a nonzero frequency")
+            constants = scenario.constants
     # the scenario's T, following the forcing when the constants move it (T stays k forcing periods)
     period = scenario.period
     if plant.forcing_period(scenario.constants) is not None:
@@ -297,8 +302,8 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         data.get("time", {}), "time", ("dt", "t_end", "control_on"), required=("t_end",)
     )
     dt_requested = check.number(
-        time_spec.get("dt", plant.paper.get("dt", 0.005)), "time.dt", low=0.0, high=period,
-        low_open=True, default=0.005,
+        time_spec.get("dt", plant.paper.get("dt", 0.005)), "time.dt", low=period * 1e-7,
+        high=period, default=min(0.005, period),
     )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)
     t_end = _time(check, time_spec.get("t_end", 0.0), "time.t_end", period, low=dt)
@@ -418,6 +423,10 @@ def _uncertainty(check: _Checker, data: Any, plant) -> Uncertainty:
     )
 
 
+def _keys(table: Any) -> list:
+    return list(table) if isinstance(table, dict) else []
+
+
 def _get(data: dict, path: str):
     node: Any = data
     for part in path.split("."):
@@ -465,7 +474,7 @@ def study_from_mapping(data: Any) -> Study:
     samples = check.integer(engine.get("samples", 3), "engine.samples", 0, 100, 3)
     sample_every = check.integer(engine.get("sample_every", 4), "engine.sample_every", 1, 10_000, 4)
 
-    sweep = check.table(data.get("sweep", {}), "sweep", list(data.get("sweep", {})))
+    sweep = check.table(data.get("sweep", {}), "sweep", _keys(data.get("sweep", {})))
     axes = []
     for path, values in sweep.items():
         try:
@@ -482,8 +491,6 @@ def study_from_mapping(data: Any) -> Study:
             check.fail(f"sweep.{path}", values, "a non-empty list of values")
             continue
         axes.append((path, values))
-    if check.errors:
-        raise StudyErrors(check.errors)
 
     cells = []
     for index, combination in enumerate(itertools.product(*(values for _, values in axes))):

@@ -147,8 +147,14 @@ def test_resuming_a_changed_study_is_refused(tmp_path):
         run_study(changed, tmp_path, resume=True)
     assert raised.value.field == "--resume" and "the study changed" in str(raised.value)
     with pytest.raises(FomcInputError) as raised:
-        run_study(changed, tmp_path)  # neither --resume nor --force
+        run_study(changed, tmp_path)  # without --resume: refused too, naming the folder
     assert raised.value.field == "--out"
+    # the same study again continues the run (nothing to compute) and --force starts over
+    again = run_study(
+        study_from_mapping(tiny(**{"study.trajectories": 2, "sweep": None})), tmp_path
+    )
+    assert again.chunks_run == 0 and again.chunks_reused == 1
+    assert run_study(changed, tmp_path, force=True).chunks_run == 1
 
 
 def test_every_controller_sees_the_same_scenarios(reference_table):

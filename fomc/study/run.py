@@ -16,7 +16,8 @@ Times in the table (``convergence_time``: tracking error to the reference UPO be
 for good; ``periodicity_time``: the same for ||x(t) - x(t - T)||) are seconds after the
 controller's switch-on, NaN when it never happens within the horizon.
 
-``--resume`` computes only the chunks whose file is missing; the table it gathers is the one an
+``--resume`` (or running the same study into a store that holds it) computes only the chunks
+whose file is missing; a store of a different study is refused (``--force`` starts over); the table it gathers is the one an
 uninterrupted run writes, bit for bit, because a trajectory depends on (seed, cell, index) alone
 and the engine's result for a trajectory does not depend on the batch it runs in.
 """
@@ -224,19 +225,17 @@ def run_study(
     out = Path(out)
     chunks_dir = out / "chunks"
     manifest_path = out / MANIFEST
-    if manifest_path.exists():
+    if manifest_path.exists() and not force:
         previous = json.loads(manifest_path.read_text())
-        if resume and previous.get("digest") != study.digest:
+        if previous.get("digest") != study.digest:
             raise FomcInputError(
-                "--resume", str(out), f"a store of the same study: it holds digest "
-                f"{previous.get('digest')}, this study is {study.digest} (the study changed; "
-                "run it into another --out, or start over with --force)",
+                "--resume" if resume else "--out", str(out), f"a store of the same study: it "
+                f"holds digest {previous.get('digest')}, this study is {study.digest} (the study "
+                "changed; run it into another --out, or start over with --force)",
             )  # fmt: skip
-        if not resume and not force:
-            raise FomcInputError(
-                "--out", str(out), "a folder without a study run (it has one: --resume to "
-                "continue it, --force to start over)",
-            )  # fmt: skip
+        if not resume:
+            say(f"{out} holds a run of this study: continuing it (--force starts over)")
+            resume = True
     elif resume:
         say(f"nothing to resume in {out}: starting")
     if force and chunks_dir.exists():

@@ -16,7 +16,9 @@ warmed up on a short run first). Sections:
    N = 6000), as ratios to the engine's rate on one trajectory and on a batch;
 4. two engine choices: one task per trajectory (B = 2 against B = 1) and the full memory's
    history layout (state-major, used, against time-major);
-5. the targets of the fast-memory issue, each marked met or not (full run only).
+5. both controllers as a study runs them (metrics observed in the kernel, the nominal UPO as
+   the reference), at the paper's horizon;
+6. the targets of the fast-memory issue, each marked met or not (full run only).
 """
 
 import math
@@ -114,6 +116,36 @@ def _pycaputo_rate(setup: _Setup, n_steps: int):
             source.accept(int(round(event.t / setup.dt)), event.y)
             last = event.y
     return n_steps / (time.perf_counter() - start), last
+
+
+def _study_rates(setup: _Setup, n_steps: int, batch: int, memory) -> dict:
+    """Both controllers as a study runs them: metrics observed in the kernel, the nominal UPO as
+    the reference (and the linear controller's target)."""
+    from fomc import loop_metrics
+    from fomc.controllers.base import Context
+    from fomc.controllers.linear import Linear
+    from fomc.orbits import find_orbits
+
+    plant = setup.plant
+    orbit = find_orbits(
+        plant, alpha=plant.alpha, period=setup.period, theta=plant.theta,
+        constants=plant.constants, dt=STEP,
+    ).target  # fmt: skip
+    context = Context(orbit=orbit, alpha=plant.alpha, nominal_theta=plant.theta,
+                      constants=plant.constants)  # fmt: skip
+    settings = loop_metrics.MetricSettings(0.05, 3 * round(setup.period / setup.dt))
+    rates = {}
+    for controller in (setup.settings, Linear()):
+        for count, steps in ((2, 50), (batch, n_steps)):  # compile, then measure
+            solution = run_loop(
+                plant, controller, initial_states=setup.initial_states(count),
+                alpha=plant.alpha, dt=setup.dt, t_end=steps * setup.dt,
+                disturbances=setup.disturbance, period=setup.period, context=context,
+                save_every=steps, memory=memory, metrics=settings, reference=orbit,
+                arch=setup.arch,
+            )  # fmt: skip
+        rates[controller.name] = batch * n_steps / solution.wall_seconds
+    return rates
 
 
 def run_benchmark(
@@ -242,9 +274,16 @@ def run_benchmark(
           f"{state_major:.3g} vs time-major {time_major:.3g} traj-steps/s "
           f"({state_major / time_major:.2f}x)")  # fmt: skip
 
+    write()
+    n_study, batch = (sizes[-1], 64) if quick else (24000, 1024)
+    write(f"5. study kernels: in-kernel metrics, compressed memory, N = {n_study}, B = {batch}")
+    results["study"] = _study_rates(setup, n_study, batch, compressed)
+    for name, rate in results["study"].items():
+        write(f"  {name:>9}: {rate:9.3g} traj-steps/s")
+
     if not quick:
         write()
-        write("5. targets (fast-memory issue, 9-state adaptive closed loop, N = 24000)")
+        write("6. targets (fast-memory issue, 9-state adaptive closed loop, N = 24000)")
         rate = results["tolerances"][1e-10]["rate"]
         ratio = rate / results["full"][24000]["rate"]
         exponent = results["compressed"]["exponent"]

@@ -52,9 +52,11 @@ def run_run(args: argparse.Namespace) -> int:
         study, out, resume=args.resume, force=args.force,
         progress=None if args.quiet else Progress(), say=say, command=command,
     )  # fmt: skip
+    share = summary.kernel_seconds / summary.seconds if summary.seconds else 0.0
     print(
         f"wrote {out / 'trajectories.parquet'}: {summary.rows} rows ({summary.chunks_run} chunks "
-        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s; engine "
-        f"{summary.rate:.3g} trajectory-steps/s"
+        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s, of which the engine's "
+        f"kernels {summary.kernel_seconds:.1f} s ({100 * share:.0f} %, "
+        f"{summary.rate:.3g} trajectory-steps/s)"
     )
     return 0

@@ -17,9 +17,10 @@ for good; ``periodicity_time``: the same for ||x(t) - x(t - T)||) are seconds af
 controller's switch-on, NaN when it never happens within the horizon.
 
 ``--resume`` (or running the same study into a store that holds it) computes only the chunks
-whose file is missing; a store of a different study is refused (``--force`` starts over); the table it gathers is the one an
-uninterrupted run writes, bit for bit, because a trajectory depends on (seed, cell, index) alone
-and the engine's result for a trajectory does not depend on the batch it runs in.
+whose file is missing (a store of a different study is refused; ``--force`` starts over); the
+table it gathers is the one an uninterrupted run writes, bit for bit, because a trajectory
+depends on (seed, cell, index) alone and the engine's result for a trajectory does not depend on
+the batch it runs in.
 """
 
 from __future__ import annotations
@@ -187,6 +188,15 @@ def _atomic_parquet(frame: pd.DataFrame, path: Path) -> None:
     os.replace(temporary, path)
 
 
+def _memory_description(memory, cell: Cell) -> dict:
+    """What the engine's memory is for this cell: for compressed, L, K and the weight error."""
+    from fomc.engine import memory_strategy
+
+    strategy = memory_strategy(memory)
+    strategy.prepare(cell.alpha, int(round(cell.t_end / cell.dt)), 1, 1)
+    return strategy.describe()
+
+
 def _versions() -> dict:
     import taichi as ti
 
@@ -272,6 +282,7 @@ def run_study(
                 "dt": cell.dt, "delay_steps": cell.delay_steps, "t_end": cell.t_end,
                 "control_on": cell.control_on, "steps": int(round(cell.t_end / cell.dt)),
                 "orbit": prepared[cell.index].orbit,
+                "memory": _memory_description(study.memory, cell),
                 "controllers": {n: c.settings() for n, c in cell.controllers.items()},
             }
         )  # fmt: skip

@@ -258,10 +258,11 @@ def run_benchmark(
     write()
     write("4. engine choices")
     # full memory: a compressed run of one trajectory is over before the thread pool has woken
-    one = _rate(setup, 1, n_check, "full", repeats=3)[1]
-    two = _rate(setup, 2, n_check, "full", repeats=3)[1]
+    n_tasks = sizes[1]  # long enough (0.4 s) that scheduling noise does not matter
+    one = _rate(setup, 1, n_tasks, "full", repeats=3)[1]
+    two = _rate(setup, 2, n_tasks, "full", repeats=3)[1]
     results["two_over_one"] = two / one
-    write(f"  one task per trajectory (full memory, N = {n_check}): B = 2 takes {two / one:.2f}x "
+    write(f"  one task per trajectory (full memory, N = {n_tasks}): B = 2 takes {two / one:.2f}x "
           f"the time of B = 1 "
           f"(1.0 = both cores busy; 2.0 = one core does both)")  # fmt: skip
     time_major_memory = FullMemory(layout="time_major")

@@ -116,7 +116,13 @@ class Study:
     chunk: int
     samples: int
     sample_every: int
+    keep: tuple[int, ...]
     source: dict[str, Any] = field(repr=False)
+
+    @property
+    def series_indices(self) -> list[int]:
+        """Trajectories whose decimated time series are kept: the first ``samples`` and ``keep``."""
+        return sorted(set(range(self.samples)) | set(self.keep))
 
     @property
     def digest(self) -> str:
@@ -459,7 +465,7 @@ def study_from_mapping(data: Any) -> Study:
         head.get("trajectories", 100), "study.trajectories", 1, MAX_TRAJECTORIES, 1
     )
     engine = check.table(
-        data.get("engine", {}), "engine", ("memory", "chunk", "samples", "sample_every")
+        data.get("engine", {}), "engine", ("memory", "chunk", "samples", "sample_every", "keep")
     )
     memory = engine.get("memory", {"kind": "compressed", "tolerance": 1e-10})
     try:
@@ -473,6 +479,14 @@ def study_from_mapping(data: Any) -> Study:
     chunk = check.integer(engine.get("chunk", 1024), "engine.chunk", 1, 1_000_000, 1024)
     samples = check.integer(engine.get("samples", 3), "engine.samples", 0, 100, 3)
     sample_every = check.integer(engine.get("sample_every", 4), "engine.sample_every", 1, 10_000, 4)
+    keep = engine.get("keep", [])
+    if not isinstance(keep, list):
+        check.fail("engine.keep", keep, "a list of trajectory indices")
+        keep = []
+    keep = tuple(
+        check.integer(index, f"engine.keep[{i}]", 0, trajectories - 1, 0)
+        for i, index in enumerate(keep)
+    )
 
     sweep = check.table(data.get("sweep", {}), "sweep", _keys(data.get("sweep", {})))
     axes = []
@@ -510,7 +524,8 @@ def study_from_mapping(data: Any) -> Study:
         raise StudyErrors(_unique(check.errors))
     return Study(
         name=name, seed=seed, trajectories=trajectories, cells=tuple(cells), memory=memory,
-        chunk=chunk, samples=min(samples, trajectories), sample_every=sample_every, source=data,
+        chunk=chunk, samples=min(samples, trajectories), sample_every=sample_every, keep=keep,
+        source=data,
     )  # fmt: skip
 
 

@@ -10,7 +10,7 @@ The results store (``reports/<name>/`` unless told otherwise):
 - ``trajectories.parquet``: every chunk gathered in plan order (one row per trajectory and
   controller), written the same way at the end;
 - ``samples.parquet``: decimated time series of the first ``engine.samples`` trajectories of each
-  cell, for the report's figures.
+  cell and of those listed in ``engine.keep``, for the report's figures.
 
 Times in the table (``convergence_time``: tracking error to the reference UPO below the tolerance
 for good; ``periodicity_time``: the same for ||x(t) - x(t - T)||) are seconds after the
@@ -310,8 +310,8 @@ def run_study(
 
     table = _gather(study, [chunks_dir / chunk.file_name for chunk in chunk_plan])
     _atomic_parquet(table, out / TABLE)
-    if study.samples:
-        say(f"sample time series: {study.samples} trajectories per cell, every "
+    if study.series_indices:
+        say(f"time series of trajectories {study.series_indices} of each cell, every "
             f"{study.sample_every} steps")  # fmt: skip
         _atomic_parquet(_samples(study, prepared), out / SAMPLES)
     seconds = time.perf_counter() - started
@@ -333,13 +333,13 @@ def _gather(study: Study, paths: list[Path]) -> pd.DataFrame:
 
 
 def _samples(study: Study, prepared: dict) -> pd.DataFrame:
-    """Decimated time series of trajectories 0 .. samples-1 of every cell, every controller."""
+    """Decimated time series of the kept trajectories of every cell, every controller."""
     from fomc.closed_loop import run_loop
 
     frames = []
     for cell_context in prepared.values():
         cell, plant = cell_context.cell, cell_context.plant
-        scenarios = sample(study.seed, cell, np.arange(study.samples))
+        scenarios = sample(study.seed, cell, study.series_indices)
         for name, controller in cell.controllers.items():
             solution = run_loop(
                 plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,

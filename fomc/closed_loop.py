@@ -323,7 +323,8 @@ def run_loop(
     (B, block) array of :meth:`~fomc.disturbance.Disturbance.row` rows.
     ``metrics``: compute the metrics of :mod:`fomc.loop_metrics` in the kernel
     (``Solution.observed``; :func:`fomc.loop_metrics.summarize` turns them into a table), with
-    ``reference`` (an orbit, or None) for the tracking error.
+    ``reference`` (an orbit, or None) for the tracking error, or a list of B of them (each
+    trajectory's own; None where it has none).
     """
     from fomc.engine import solve
     from fomc.engine.pece import validate_grid
@@ -340,6 +341,9 @@ def run_loop(
         value = default if value is None else value
         return np.broadcast_to(np.asarray(value, dtype=np.float64), (batch, width))
 
+    # one reference for all, or one per trajectory (a list, None where there is none)
+    per_row = isinstance(reference, (list, tuple))
+    shared = None if per_row else reference
     # the controller's blocks (a gain design for the linear law) once per distinct settings
     templates = {}
     for unique in dict.fromkeys(each):
@@ -347,13 +351,11 @@ def run_loop(
         block = None
         if metrics is not None:
             t_on = switch_on_time(unique, plant, loop.period)
-            block = loop_metrics.block(
-                metrics, t_on=t_on, dt=dt, n_steps=n_steps, reference=reference
-            )
+            block = loop_metrics.block(metrics, t_on=t_on, dt=dt, n_steps=n_steps, reference=shared)
         templates[unique] = loop.params_row(
             unique, theta=plant.theta, constants=plant.constants,
             disturbance=disturbance_module.Disturbance(), dt=dt, context=context, metrics=block,
-            reference=reference,
+            reference=shared,
         )  # fmt: skip
     rows = np.stack([templates[s] for s in each])
     rows[:, loop.columns("theta")] = rows_of(theta, plant.theta, plant.m)
@@ -363,6 +365,13 @@ def run_loop(
     if not isinstance(disturbances, np.ndarray):
         disturbances = np.array([d.row() for d in disturbances])
     rows[:, loop.columns("disturbance")] = disturbances
+    if per_row and metrics is not None:
+        if len(reference) != batch:
+            raise ValueError(f"reference: one orbit (or None) per trajectory, {batch}")
+        flag = loop.columns("metrics").start + 3
+        for b, orbit in enumerate(reference):
+            rows[b, loop.columns("reference")] = series.encode(orbit, plant.n)
+            rows[b, flag] = 0.0 if orbit is None else 1.0
     initial = np.stack([loop.initial_state(each[b], x0[b]) for b in range(batch)])
     return solve(
         loop.problem,

@@ -130,9 +130,10 @@ def _convergence_time(last_above: np.ndarray, first_on: int, n_steps: int, dt: f
     return np.where(last_above >= n_steps, np.nan, time)
 
 
-def summarize(solution, *, dt: float, first_on: int, has_reference: bool) -> dict[str, np.ndarray]:
+def summarize(solution, *, dt: float, first_on: int, has_reference) -> dict[str, np.ndarray]:
     """Per-trajectory metrics (arrays of shape (B,)) from a run's observed values; NaN for every
-    trajectory that did not reach the final time."""
+    trajectory that did not reach the final time. ``has_reference``: whether the tracking error
+    had a reference, for all (bool) or per trajectory ((B,) bool); NaN where it had none."""
     values = {name: solution.observed[:, index] for index, name in enumerate(NAMES)}
     done = solution.status == 0
     n_steps = solution.n_steps
@@ -152,11 +153,16 @@ def summarize(solution, *, dt: float, first_on: int, has_reference: bool) -> dic
         "control_peak": np.where(values["control_count"] > 0, values["control_peak"], np.nan),
         "control_steady_rms": rms(values["steady_control_sq"], values["steady_count"]),
     }
-    if has_reference:
-        out["convergence_time"] = _convergence_time(
-            values["tracking_last_above"], first_on, n_steps, dt
+    referenced = np.broadcast_to(np.asarray(has_reference, dtype=bool), done.shape)
+    if referenced.any():
+        out["convergence_time"] = np.where(
+            referenced,
+            _convergence_time(values["tracking_last_above"], first_on, n_steps, dt),
+            np.nan,
         )
-        out["steady_state_error"] = rms(values["steady_tracking_sq"], values["steady_count"])
+        out["steady_state_error"] = np.where(
+            referenced, rms(values["steady_tracking_sq"], values["steady_count"]), np.nan
+        )
     for name in out:
         out[name] = np.where(done, out[name], np.nan)
     out["state_peak"] = values["state_peak"]

@@ -107,3 +107,32 @@ def test_cache_roundtrip(duffing_search):
     assert again.from_cache
     assert again.target_index == duffing_search.target_index
     np.testing.assert_array_equal(again.target.coefficients, duffing_search.target.coefficients)
+
+
+def test_batched_harmonic_balance_equals_one_at_a_time():
+    """solve_harmonic_balance_batch gives each scenario what solve_harmonic_balance gives it."""
+    from fomc.orbits.harmonic_balance import solve_harmonic_balance, solve_harmonic_balance_batch
+
+    plant = get_plant("duffing")
+    period = plant.forcing_period()
+    search = find_orbits(
+        plant, alpha=0.98, period=period, theta=plant.theta, constants=plant.constants,
+        harmonics=16, dt=0.01,
+    )  # fmt: skip
+    start = search.target.coefficients[0]
+    rng = np.random.default_rng(3)
+    thetas = plant.theta * (1 + rng.uniform(-0.3, 0.3, (12, plant.m)))
+    batch = solve_harmonic_balance_batch(
+        plant, start, period=period, alpha=0.98, thetas=thetas, constants=plant.constants
+    )
+    found = 0
+    for theta, orbit in zip(thetas, batch, strict=True):
+        alone = solve_harmonic_balance(
+            plant, start, period=period, alpha=0.98, theta=theta, constants=plant.constants
+        )
+        assert (alone is None) == (orbit is None)
+        if orbit is not None:
+            found += 1
+            np.testing.assert_allclose(orbit.coefficients, alone.coefficients, atol=1e-12)
+            assert orbit.residual <= 1e-11 * max(1.0, orbit.amplitude())
+    assert found >= 8

@@ -157,6 +157,32 @@ def test_resuming_a_changed_study_is_refused(tmp_path):
     assert run_study(changed, tmp_path, force=True).chunks_run == 1
 
 
+def test_each_plant_s_own_orbit_as_the_reference(reference_table, tmp_path):
+    """With theta unperturbed each plant's own orbit is the nominal one: the same table; with
+    theta perturbed, the own orbit is found (batched Newton) for most plants and moves the
+    tracking metrics."""
+    unperturbed = {"uncertainty.theta.relative": 0.0, "sweep": None, "study.trajectories": 4}
+    nominal = _run(tiny(**unperturbed), tmp_path / "nominal")
+    own = _run(tiny(**unperturbed, **{"metrics.reference": "own"}), tmp_path / "own")
+    assert own["reference_found"].all()
+    columns = ["convergence_time", "steady_state_error", "periodicity_time"]
+    np.testing.assert_allclose(own[columns], nominal[columns], rtol=1e-9, atol=1e-12)
+    perturbed = _run(tiny(**{"metrics.reference": "own"}), tmp_path / "perturbed")
+    assert perturbed["reference_found"].mean() > 0.8
+    both = perturbed.merge(reference_table, on=["cell", "trajectory", "controller"])
+    found = both["reference_found_x"]
+    assert not np.allclose(both.loc[found, "steady_state_error_x"],
+                           both.loc[found, "steady_state_error_y"])  # fmt: skip
+    assert np.isnan(both.loc[~found, "steady_state_error_x"]).all()
+
+
+def test_engine_keep_adds_time_series_of_chosen_trajectories(tmp_path):
+    run_study(study_from_mapping(tiny(**{"engine.keep": [7], "sweep": None})), tmp_path)
+    series = pd.read_parquet(tmp_path / "samples.parquet")
+    assert set(series["trajectory"]) == {0, 7}
+    assert set(series["controller"]) == {"adaptive", "linear"}
+
+
 def test_every_controller_sees_the_same_scenarios(reference_table):
     sampled = [c for c in reference_table.columns if c.startswith(("theta", "x0_", "disturbance"))]
     by_controller = [
@@ -247,6 +273,8 @@ BAD = [
         "<= 0.001",
     ),  # fmt: skip
     ({"engine.chunk": 0}, "engine.chunk", ">= 1"),
+    ({"engine.keep": [10]}, "engine.keep[0]", "<= 9"),
+    ({"metrics.reference": "mine"}, "metrics.reference", "'own'"),
     ({"sweep": {"plant.colour": [1, 2]}}, "plant.colour", "a key among"),
     ({"sweep": {"solver.order": [1, 2]}}, "sweep.solver.order", "a dotted path"),
     ({"sweep": {"uncertainty.theta": [1, 2]}}, "sweep.uncertainty.theta", "scalar"),

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fomc.plants.base import Plant, drift
+from fomc.plants.base import Plant, drift, evaluate_plant
 
 # real coefficients of x1: [a0, a1..aH, b1..bH], x1 = a0 + sum a_k cos(k w0 t) + b_k sin(k w0 t)
 
@@ -226,3 +226,105 @@ def series_of(samples: np.ndarray, harmonics: int) -> np.ndarray:
     out[1 : top + 1] = 2 * spectrum[1 : top + 1].real
     out[harmonics + 1 : harmonics + 1 + top] = -2 * spectrum[1 : top + 1].imag
     return out
+
+
+def solve_harmonic_balance_batch(
+    plant: Plant,
+    x1_start: np.ndarray,
+    *,
+    period: float,
+    alpha: float,
+    thetas: np.ndarray,
+    constants=None,
+    tolerance: float = 1e-11,
+    max_iterations: int = 60,
+) -> list[Orbit | None]:
+    """:func:`solve_harmonic_balance` for B parameter vectors ``thetas`` (B, m) at once, each from
+    the series ``x1_start`` (a neighbouring orbit, typically the nominal plant's): one evaluation
+    of the plant's functions and one batched linear solve per Newton step for all of them.
+
+    Returns one orbit per row, None where Newton does not converge (the same criteria)."""
+    n = plant.n
+    harmonics = (x1_start.shape[0] - 1) // 2
+    t = collocation_points(period, harmonics)
+    points = t.shape[0]
+    operators = chain_basis(t, period, harmonics, alpha, n)
+    projection = _projection(t, period, harmonics)
+    thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+    batch = thetas.shape[0]
+
+    def drift_of(states: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        # states (b, P, n) of the scenarios `rows`: f + F^T theta at every collocation point
+        f, big_f, _ = evaluate_plant(
+            plant, np.tile(t, rows.shape[0]), states.reshape(-1, n), constants
+        )
+        big_f = big_f.reshape(rows.shape[0], points, plant.m)
+        return f.reshape(rows.shape[0], points) + np.einsum("bpm,bm->bp", big_f, thetas[rows])
+
+    def residual_and_states(c: np.ndarray, rows: np.ndarray):
+        states = np.stack([c @ operators[i].T for i in range(n)], axis=-1)
+        return (c @ operators[n].T - drift_of(states, rows)) @ projection.T, states
+
+    orbits: list[Orbit | None] = [None] * batch
+    rows = np.arange(batch)
+    coefficients = np.tile(np.asarray(x1_start, dtype=np.float64), (batch, 1))
+    residual, states = residual_and_states(coefficients, rows)
+    norm = np.max(np.abs(residual), axis=1)
+    for iteration in range(max_iterations + 1):
+        scale = np.maximum(1.0, np.max(np.abs(states), axis=(1, 2)))
+        done = norm <= tolerance * scale
+        for k in np.flatnonzero(done):
+            orbits[rows[k]] = Orbit(
+                period=float(period), alpha=float(alpha),
+                coefficients=state_coefficients(coefficients[k], period, alpha, n),
+                residual=float(norm[k]), iterations=iteration,
+            )  # fmt: skip
+        alive = ~done & np.isfinite(norm) & (np.max(np.abs(states), axis=(1, 2)) <= 1e3)
+        if iteration == max_iterations or not alive.any():
+            break
+        rows, coefficients = rows[alive], coefficients[alive]
+        residual, states, norm = residual[alive], states[alive], norm[alive]
+        sensitivity = np.broadcast_to(operators[n], (rows.shape[0], *operators[n].shape)).copy()
+        for i in range(n):
+            step = 1e-6 * np.maximum(1.0, np.abs(states[:, :, i]))
+            up, down = states.copy(), states.copy()
+            up[:, :, i] += step
+            down[:, :, i] -= step
+            partial = (drift_of(up, rows) - drift_of(down, rows)) / (2 * step)
+            sensitivity -= partial[:, :, None] * operators[i][None]
+        jacobian = projection[None] @ sensitivity
+        try:
+            delta = np.linalg.solve(jacobian, -residual[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            delta = np.stack(
+                [_solve_or_nan(j, -r) for j, r in zip(jacobian, residual, strict=True)]
+            )
+        # damped Newton, per scenario: halve the step until its residual decreases
+        damping = np.ones(rows.shape[0])
+        accepted = np.zeros(rows.shape[0], dtype=bool)
+        new_c, new_r, new_s = coefficients.copy(), residual.copy(), states.copy()
+        new_norm = np.full(rows.shape[0], np.inf)
+        while (~accepted).any() and damping[~accepted].max() > 1e-4:
+            trying = ~accepted
+            trial = coefficients[trying] + damping[trying, None] * delta[trying]
+            trial_r, trial_s = residual_and_states(trial, rows[trying])
+            trial_norm = np.max(np.abs(trial_r), axis=1)
+            better = np.isfinite(trial_norm) & (trial_norm < norm[trying])
+            where = np.flatnonzero(trying)[better]
+            new_c[where], new_r[where], new_s[where] = (
+                trial[better],
+                trial_r[better],
+                trial_s[better],
+            )
+            new_norm[where] = trial_norm[better]
+            accepted[where] = True
+            damping[trying & ~accepted] *= 0.5
+        coefficients, residual, states, norm = new_c, new_r, new_s, new_norm  # inf: gives up
+    return orbits
+
+
+def _solve_or_nan(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(matrix, vector)
+    except np.linalg.LinAlgError:
+        return np.full_like(vector, np.nan)

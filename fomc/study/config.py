@@ -102,6 +102,7 @@ class Cell:
     steady_steps: int
     harmonics: int
     orbit_rule: str
+    reference: str = "nominal"  # the tracking error's orbit: the nominal plant's, or each one's own
 
 
 @dataclass(frozen=True)
@@ -370,7 +371,11 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
             continue
         controllers[name] = settings
 
-    metric_spec = check.table(data.get("metrics", {}), "metrics", ("tolerance", "steady_window"))
+    metric_spec = check.table(
+        data.get("metrics", {}), "metrics", ("tolerance", "steady_window", "reference")
+    )
+    reference = check.text(metric_spec.get("reference", "nominal"), "metrics.reference",
+                           ("nominal", "own"))  # fmt: skip
     tolerance = check.number(metric_spec.get("tolerance", 0.05), "metrics.tolerance", low=0.0,
                              low_open=True, default=0.05)  # fmt: skip
     steady = _time(check, metric_spec.get("steady_window", "3T"), "metrics.steady_window", period)
@@ -387,7 +392,7 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         period=period, constants=tuple(constants), dt=dt, delay_steps=delay_steps, t_end=t_end,
         control_on=control_on, uncertainty=uncertainty, controllers=controllers,
         tolerance=tolerance, steady_steps=steady_steps, harmonics=harmonics,
-        orbit_rule=orbit_rule,
+        orbit_rule=orbit_rule, reference=reference,
     )  # fmt: skip
 
 

@@ -45,12 +45,6 @@ from fomc.study.sampling import sample
 MANIFEST = "manifest.json"
 TABLE = "trajectories.parquet"
 SAMPLES = "samples.parquet"
-#: Columns every row has, in order (then the sweep coordinates and the sampled values).
-METRIC_COLUMNS = (
-    "converged", "convergence_time", "periodicity_time", "steady_state_error",
-    "periodicity_error", "control_rms", "control_peak", "control_steady_rms", "k_hat_final",
-    "state_peak", "steps_completed",
-)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -135,6 +129,11 @@ def run_chunk(
     scenarios = sample(study.seed, cell, np.arange(chunk.start, chunk.stop))
     sampled = scenarios.columns(plant)
     settings = loop_metrics.MetricSettings(cell.tolerance, cell.steady_steps)
+    reference = prepared.reference
+    if cell.reference == "own" and reference is not None:
+        reference = _own_orbits(cell, plant, reference, scenarios.theta)
+    found = np.array([orbit is not None for orbit in reference], dtype=bool) if isinstance(
+        reference, list) else np.full(len(scenarios.indices), reference is not None)  # fmt: skip
     frames, kernel_seconds = [], 0.0
     for name, controller in cell.controllers.items():
         solution = run_loop(
@@ -142,12 +141,12 @@ def run_chunk(
             dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
             disturbances=scenarios.disturbance, period=cell.period, context=prepared.context,
             save_every=max(1, round(cell.t_end / cell.dt)), memory=memory, metrics=settings,
-            reference=prepared.reference,
+            reference=reference,
         )  # fmt: skip
         kernel_seconds += solution.wall_seconds
         first_on = loop_metrics.on_step(controller.t_on, cell.dt)
         metrics = loop_metrics.summarize(
-            solution, dt=cell.dt, first_on=first_on, has_reference=prepared.reference is not None
+            solution, dt=cell.dt, first_on=first_on, has_reference=found
         )
         # times after switch-on: what a comparison across switch-on times needs
         convergence = metrics.get("convergence_time", np.full(solution.batch, np.nan))
@@ -161,6 +160,7 @@ def run_chunk(
             "trajectory": scenarios.indices,
             "controller": np.full(solution.batch, name),
             "status": np.array([describe(int(code)) for code in solution.status]),
+            "reference_found": found,
             "converged": np.isfinite(convergence),
             "convergence_time": convergence,
             "periodicity_time": metrics["periodicity_time"] - controller.t_on,
@@ -178,6 +178,17 @@ def run_chunk(
         }
         frames.append(pd.DataFrame(columns))
     return pd.concat(frames, ignore_index=True), kernel_seconds
+
+
+def _own_orbits(cell: Cell, plant, nominal, thetas: np.ndarray) -> list:
+    """Each sampled plant's own period-T orbit, by batched Newton from the nominal UPO (None where
+    it does not converge: the perturbation moved the orbit too far, or destroyed it)."""
+    from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
+
+    return solve_harmonic_balance_batch(
+        plant, nominal.coefficients[0], period=cell.period, alpha=cell.alpha, thetas=thetas,
+        constants=cell.constants,
+    )  # fmt: skip
 
 
 def _atomic_parquet(frame: pd.DataFrame, path: Path) -> None:

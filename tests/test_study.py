@@ -365,3 +365,29 @@ def test_fomc_validate_and_run_on_the_command_line(tmp_path):
     assert len(lines) == 2 and all(line.startswith("fomc: error: ") for line in lines)
     assert "Traceback" not in rejected.stderr
     assert load_study(study).trajectories == 2
+
+
+def test_a_replayed_trajectory_has_the_metrics_of_its_row(reference_table, tmp_path):
+    """fomc simulate --from: the same scenario, the full time series, the same numbers."""
+    from fomc.simulate import simulate
+    from fomc.study.replay import replay_config
+
+    store = tmp_path / "store"
+    run_study(study_from_mapping(TINY), store)
+    row = reference_table.query("cell == 1 and trajectory == 6 and controller == 'linear'").iloc[0]
+    config = replay_config(store, cell=1, trajectory=6, controller="linear")
+    metrics = simulate(config).metrics["linear"]
+    assert metrics["status"] == row["status"] == "OK"
+    pairs = {
+        "convergence_time": "tracking_convergence_after_on",
+        "periodicity_time": "delay_error_convergence_after_on",
+        "steady_state_error": "tracking_steady_rms",
+        "periodicity_error": "delay_error_steady_rms",
+        "control_rms": "u_rms",
+        "control_peak": "u_peak",
+    }
+    for column, key in pairs.items():
+        assert row[column] == pytest.approx(metrics[key], rel=1e-9, abs=1e-9), column
+    with pytest.raises(FomcInputError) as raised:
+        replay_config(store, cell=1, trajectory=10, controller="linear")
+    assert raised.value.field == "--trajectory"

@@ -101,6 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {
         "validate": cli_study.run_validate,
         "run": cli_study.run_run,
+        "report": cli_study.run_report,
         "example": _example,
         "bench": _bench,
         "simulate": cli_simulate.run_simulate,

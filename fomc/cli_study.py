@@ -15,6 +15,10 @@ def configure(commands) -> None:
     group.add_argument("--resume", action="store_true", help="compute only the missing chunks")
     group.add_argument("--force", action="store_true", help="discard a previous run in --out")
     run.add_argument("--quiet", action="store_true", help="no progress output")
+    run.add_argument("--no-report", action="store_true", help="skip report.md / report.html")
+    report = commands.add_parser("report", help="(re)build the report of a study's results")
+    report.add_argument("store", type=Path, help="the study's results folder")
+    report.add_argument("--worst", type=int, default=5, help="worst cases per controller (5)")
 
 
 def _describe(study) -> str:
@@ -28,6 +32,22 @@ def _describe(study) -> str:
         f"({cell.delay_steps} steps per T), t_end = {cell.t_end:.6g} s, control on at "
         f"{cell.control_on:.6g} s; seed {study.seed}, digest {study.digest}"
     )
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from fomc.errors import FomcInputError
+    from fomc.report.render import build
+
+    if not (args.store / "trajectories.parquet").exists():
+        raise FomcInputError(
+            "store",
+            str(args.store),
+            "a finished study's folder "
+            "(trajectories.parquet and manifest.json; fomc run writes them)",
+        )
+    for path in build(args.store, k_worst=args.worst):
+        print(f"wrote {path}")
+    return 0
 
 
 def run_validate(args: argparse.Namespace) -> int:
@@ -52,6 +72,13 @@ def run_run(args: argparse.Namespace) -> int:
         study, out, resume=args.resume, force=args.force,
         progress=None if args.quiet else Progress(), say=say, command=command,
     )  # fmt: skip
+    if not args.no_report:
+        from fomc.report.render import build
+
+        say("report ...")
+        for path in build(out):
+            if path.suffix in (".md", ".html"):
+                print(f"wrote {path}")
     share = summary.kernel_seconds / summary.seconds if summary.seconds else 0.0
     print(
         f"wrote {out / 'trajectories.parquet'}: {summary.rows} rows ({summary.chunks_run} chunks "

@@ -123,7 +123,8 @@ def robustness(table: pd.DataFrame, axis: str, seed: int = 0) -> pd.DataFrame:
     """Success (Wilson band) and median steady-state error (bootstrap band) per controller
     against ``axis``, the other sweep axes pooled."""
     rows = []
-    for (value, controller), group in table.groupby([axis, "controller"], sort=True):
+    # first appearance = the sweep's own order (the table is in cell order)
+    for (value, controller), group in table.groupby([axis, "controller"], sort=False):
         p, low, high = stats.wilson(int(group["converged"].sum()), len(group))
         errors = group["steady_state_error"].to_numpy()
         median = stats.quantiles(errors, (0.5,))[0]

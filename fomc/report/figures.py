@@ -29,8 +29,20 @@ def _cell_title(table: pd.DataFrame, cell: int, axes: list[str]) -> str:
     row = table[table["cell"] == cell].iloc[0]
     if not axes:
         return "all scenarios"
-    return ", ".join(f"{axis.split('.')[-2] if axis.count('.') else axis}."
-                     f"{axis.split('.')[-1]} = {row[axis]:g}" for axis in axes)  # fmt: skip
+    return ", ".join(f"{'.'.join(axis.split('.')[-2:])} = {_text(row[axis])}" for axis in axes)
+
+
+def _text(value) -> str:
+    return f"{value:g}" if isinstance(value, (int, float, np.number)) else str(value)
+
+
+def _positions(values) -> tuple[np.ndarray, list[str] | None]:
+    """Numbers as they are; anything else ("4T") at 0, 1, ... with the values as tick labels."""
+    try:
+        return np.asarray(values, dtype=float), None
+    except (TypeError, ValueError):
+        labels = list(dict.fromkeys(values))
+        return np.array([labels.index(v) for v in values], dtype=float), [str(v) for v in labels]
 
 
 def _panels(count: int):
@@ -109,10 +121,15 @@ def robustness(curves: pd.DataFrame, axis: str, path: Path) -> Path:
     """Success probability and median steady-state error against a sweep axis, with bands."""
     controllers = list(dict.fromkeys(curves["controller"]))
     figure, (left, right) = plt.subplots(1, 2, figsize=(9.5, 3.6))
+    _, labels = _positions(curves[axis].to_list())
     for controller in controllers:
-        part = curves[curves["controller"] == controller].sort_values(axis)
+        part = curves[curves["controller"] == controller]
+        if labels is None:
+            part = part.sort_values(axis)
         colour = _colour(controllers, controller)
-        x = part[axis].to_numpy(dtype=float)
+        x, _ = _positions(part[axis].to_list())
+        if labels is not None:
+            x = np.array([labels.index(str(v)) for v in part[axis]], dtype=float)
         left.plot(x, part["success"], "o-", color=colour, label=controller)
         left.fill_between(x, part["success_low"], part["success_high"], color=colour, alpha=0.2)
         median = part["error_median"].to_numpy(dtype=float)
@@ -120,6 +137,9 @@ def robustness(curves: pd.DataFrame, axis: str, path: Path) -> Path:
         right.plot(x[shown], median[shown], "o-", color=colour, label=controller)
         high = np.where(np.isfinite(part["error_high"]), part["error_high"], np.nan)
         right.fill_between(x, part["error_low"], high, color=colour, alpha=0.2)
+    if labels is not None:
+        for panel in (left, right):
+            panel.set_xticks(range(len(labels)), labels)
     left.set_ylim(-0.02, 1.02)
     left.set_ylabel("converged to the UPO (95 % CI)")
     right.set_ylabel("median steady-state error (95 % CI)")

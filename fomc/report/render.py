@@ -52,8 +52,12 @@ def _share(p: float, low: float | None = None, high: float | None = None) -> str
     return text
 
 
+def _value(value) -> str:
+    return f"{value:g}" if isinstance(value, (int, float, np.number)) else str(value)
+
+
 def _cell_label(row, axes) -> str:
-    return ", ".join(f"{axis} = {row[axis]:g}" for axis in axes) or "all scenarios"
+    return ", ".join(f"{axis} = {_value(row[axis])}" for axis in axes) or "all scenarios"
 
 
 def _headline(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
@@ -228,10 +232,10 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         path = figures.robustness(curves, axis, figures_dir / f"robustness_{axis}.png")
         words = []
         for controller in controllers:
-            part = curves[curves["controller"] == controller].sort_values(axis)
+            part = curves[curves["controller"] == controller]
             words.append(f"{controller}: success {_share(part['success'].iloc[0])} at "
-                         f"{part[axis].iloc[0]:g} -> {_share(part['success'].iloc[-1])} at "
-                         f"{part[axis].iloc[-1]:g}, median error "
+                         f"{_value(part[axis].iloc[0])} -> {_share(part['success'].iloc[-1])} "
+                         f"at {_value(part[axis].iloc[-1])}, median error "
                          f"{_number(part['error_median'].iloc[0])} -> "
                          f"{_number(part['error_median'].iloc[-1])}")  # fmt: skip
         blocks.append(_Block("figure", "; ".join(words) + " (other axes pooled; bands: 95 % "

@@ -102,6 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": cli_study.run_validate,
         "run": cli_study.run_run,
         "report": cli_study.run_report,
+        "regress": cli_study.run_regress,
         "example": _example,
         "bench": _bench,
         "simulate": cli_simulate.run_simulate,

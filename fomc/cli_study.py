@@ -16,6 +16,13 @@ def configure(commands) -> None:
     group.add_argument("--force", action="store_true", help="discard a previous run in --out")
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument("--no-report", action="store_true", help="skip report.md / report.html")
+    regress = commands.add_parser(
+        "regress", help="run a study and compare its summary metrics with a golden file"
+    )
+    regress.add_argument("study", type=Path, help="study file (TOML)")
+    regress.add_argument("golden", type=Path, help="golden summary metrics (JSON)")
+    regress.add_argument("--update", action="store_true", help="(re)write the golden file")
+    regress.add_argument("--out", type=Path, help="keep the run's store here (default: a temp dir)")
     report = commands.add_parser("report", help="(re)build the report of a study's results")
     report.add_argument("store", type=Path, help="the study's results folder")
     report.add_argument("--worst", type=int, default=5, help="worst cases per controller (5)")
@@ -32,6 +39,12 @@ def _describe(study) -> str:
         f"({cell.delay_steps} steps per T), t_end = {cell.t_end:.6g} s, control on at "
         f"{cell.control_on:.6g} s; seed {study.seed}, digest {study.digest}"
     )
+
+
+def run_regress(args: argparse.Namespace) -> int:
+    from fomc.report.regress import regress
+
+    return regress(args.study, args.golden, update=args.update, out=args.out)
 
 
 def run_report(args: argparse.Namespace) -> int:

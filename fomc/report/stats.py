@@ -30,7 +30,8 @@ def wilson(successes: int, trials: int, z: float = Z95) -> tuple[float, float, f
     denominator = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denominator
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denominator
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    # at p = 0 or 1 the bound is exactly p; rounding must not put it on the wrong side
+    return p, min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
 def _censored(values) -> np.ndarray:
@@ -92,7 +93,8 @@ def wilson_size(p: float, epsilon: float, z: float = Z95) -> int:
 def paired(first, second, seed: int) -> dict:
     """Per-scenario comparison of two controllers' values (lower is better; NaN = never)."""
     a, b = _censored(first), _censored(second)
-    difference = np.where(np.isinf(a) & np.isinf(b) & (a == b), 0.0, a - b)
+    with np.errstate(invalid="ignore"):  # inf - inf: both never, a tie (0)
+        difference = np.where(np.isinf(a) & np.isinf(b) & (a == b), 0.0, a - b)
     both = np.isfinite(a) & np.isfinite(b)
     out = {
         "scenarios": int(a.size),

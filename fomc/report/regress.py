@@ -1,0 +1,154 @@
+"""``fomc regress STUDY.toml GOLDEN.json``: run a study and compare its summary metrics with a
+committed golden file; ``--update`` (re)writes the golden file on purpose.
+
+What is compared, per (cell, controller) row of :func:`fomc.report.aggregate.summary`, and why
+the tolerances are what they are:
+
+- counts (trajectories, converged) and status shares: exactly. They are integers (or ratios of
+  integers) and a change in them is a change in behaviour.
+- times (convergence and periodicity quantiles and their intervals): within 2 steps dt. The
+  computation is deterministic for a given machine and build (bitwise, tested), but on a CPU
+  with another vector width the history sums round differently in the last digits, and a
+  threshold crossing at the edge of the tolerance may then move by a step.
+- errors, control effort and k_hat (quantiles, medians, intervals): within 1e-6 relative: last-
+  digit rounding differences, even amplified by the chaotic transient before switch-on (about
+  e^(0.18 t), 1e2 to 1e3 over 4 T), stay below 1e-10 (and an absolute 1e-12 for values that
+  are zero up to rounding).
+- infinities ("not reached") must match exactly.
+
+Anything else moves a metric that a report states, and fails.
+"""
+
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fomc.report import aggregate
+
+EXACT = ("trajectories", "converged", "success", "periodic")
+RELATIVE = 1e-6
+ABSOLUTE = 1e-12  # for values that are 0 up to rounding (an interval's bound at p = 0)
+TIME_STEPS = 2
+
+
+def _kind(column: str) -> str:
+    if column in EXACT or column.startswith("status_") or column.startswith("needed_for"):
+        return "exact"
+    if "time" in column:
+        return "time"
+    return "relative"
+
+
+def summary_rows(store: Path) -> tuple[list[dict], dict]:
+    import pandas as pd
+
+    manifest = json.loads((Path(store) / "manifest.json").read_text())
+    table = pd.read_parquet(Path(store) / "trajectories.parquet")
+    frame = aggregate.summary(table, int(manifest["seed"]))
+    return [{key: _plain(value) for key, value in row.items()} for row in
+            frame.to_dict("records")], manifest  # fmt: skip
+
+
+def _plain(value):
+    """JSON-able, every digit kept; JSON has no infinity or NaN: "inf", "-inf", null."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        if math.isnan(value):
+            return None
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return value
+    return value
+
+
+def _number(value):
+    if value in ("inf", "-inf"):
+        return float(value)
+    return math.nan if value is None else value
+
+
+def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
+    """One line per difference beyond the tolerances (empty: the same)."""
+    differences = []
+    keyed = {(row["cell"], row["controller"]): row for row in rows}
+    for expected in golden["rows"]:
+        key = (expected["cell"], expected["controller"])
+        where = f"cell {key[0]} {key[1]}"
+        if key not in keyed:
+            differences.append(f"{where}: missing from this run")
+            continue
+        got = keyed[key]
+        for column, value in expected.items():
+            if column in ("cell", "controller") or "." in column:
+                continue
+            want, have = _number(value), _number(got.get(column))
+            if isinstance(want, str) or isinstance(have, str):
+                if want != have:
+                    differences.append(f"{where} {column}: golden {want!r}, now {have!r}")
+                continue
+            if (want is None) != (have is None):
+                differences.append(f"{where} {column}: golden {want}, now {have}")
+                continue
+            if math.isnan(want) and math.isnan(have):
+                continue
+            if math.isinf(want) or math.isinf(have) or math.isnan(want) or math.isnan(have):
+                if want != have:
+                    differences.append(f"{where} {column}: golden {want}, now {have}")
+                continue
+            kind = _kind(column)
+            if kind == "exact":
+                bad, limit = want != have, "exactly"
+            elif kind == "time":
+                bad, limit = abs(want - have) > TIME_STEPS * dt, f"within {TIME_STEPS} dt"
+            else:
+                allowed = max(RELATIVE * max(abs(want), abs(have)), ABSOLUTE)
+                bad, limit = abs(want - have) > allowed, f"within {RELATIVE:g} relative"
+            if bad:
+                differences.append(
+                    f"{where} {column}: golden {want:.10g}, now {have:.10g} (should agree {limit})"
+                )
+    extra = set(keyed) - {(r["cell"], r["controller"]) for r in golden["rows"]}
+    differences += [f"cell {c} {name}: new in this run" for c, name in sorted(extra)]
+    return differences
+
+
+def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | None = None,
+            say=print) -> int:  # fmt: skip
+    """Exit status: 0 same (or updated), 1 differences."""
+    from fomc.study.config import load_study
+    from fomc.study.run import run_study
+
+    study = load_study(study_path)
+    with tempfile.TemporaryDirectory() as scratch:
+        store = Path(out) if out is not None else Path(scratch) / study.name
+        run_study(study, store, force=True)
+        rows, manifest = summary_rows(store)
+    dt = float(np.max([cell["dt"] for cell in manifest["cells"]]))
+    if update or not Path(golden_path).exists():
+        golden = {"study": str(study_path), "digest": study.digest,
+                  "tolerances": {"exact": list(EXACT) + ["status_*", "needed_for_*"],
+                                 "times": f"{TIME_STEPS} dt", "others": f"{RELATIVE:g} relative"},
+                  "rows": rows}  # fmt: skip
+        Path(golden_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(golden_path).write_text(json.dumps(golden, indent=1) + "\n")
+        say(f"wrote {golden_path}: {len(rows)} rows of summary metrics")
+        return 0
+    golden = json.loads(Path(golden_path).read_text())
+    if golden.get("digest") != study.digest:
+        say(f"note: the golden file was made from study digest {golden.get('digest')}, this study "
+            f"is {study.digest}")  # fmt: skip
+    differences = compare(golden, rows, dt)
+    if not differences:
+        say(f"same: {len(rows)} rows of summary metrics agree with {golden_path}")
+        return 0
+    say(f"{len(differences)} summary metric(s) moved against {golden_path}:")
+    for line in differences:
+        say(f"  {line}")
+    return 1

@@ -1,0 +1,60 @@
+"""Regression test on summary metrics: a small fixed study against its committed golden file.
+
+Regenerate on purpose (after a change meant to move the numbers):
+    fomc regress tests/regression/study.toml tests/regression/golden.json --update
+Tolerances and their reasons: fomc/report/regress.py.
+"""
+
+import json
+import tomllib
+from pathlib import Path
+
+from fomc.report.regress import compare, regress
+
+HERE = Path(__file__).parent / "regression"
+STUDY, GOLDEN = HERE / "study.toml", HERE / "golden.json"
+
+
+def test_the_fixed_study_reproduces_its_golden_summary(capsys):
+    assert regress(STUDY, GOLDEN, update=False) == 0
+    assert "agree" in capsys.readouterr().out
+
+
+def test_a_moved_metric_fails_and_says_which(tmp_path, capsys):
+    golden = json.loads(GOLDEN.read_text())
+    row = golden["rows"][1]
+    row["steady_state_error_q50"] *= 1 + 1e-4  # beyond 1e-6 relative
+    row["converged"] += 1
+    moved = tmp_path / "golden.json"
+    moved.write_text(json.dumps(golden))
+    assert regress(STUDY, moved, update=False) == 1
+    out = capsys.readouterr().out
+    assert "2 summary metric(s) moved" in out
+    assert f"cell {row['cell']} {row['controller']} steady_state_error_q50" in out
+    assert f"cell {row['cell']} {row['controller']} converged" in out
+
+
+def test_a_change_to_the_numerics_fails(tmp_path, capsys):
+    """A coarser compressed memory (1e-3 instead of 1e-10) is a numerical change: it must show."""
+    text = STUDY.read_text().replace("tolerance = 1e-10", "tolerance = 1e-3")
+    assert tomllib.loads(text)["engine"]["memory"]["tolerance"] == 1e-3
+    changed = tmp_path / "study.toml"
+    changed.write_text(text)
+    assert regress(changed, GOLDEN, update=False) == 1
+    assert "moved" in capsys.readouterr().out
+
+
+def test_tolerances_are_those_documented():
+    golden = json.loads(GOLDEN.read_text())
+    rows = golden["rows"]
+    dt = 0.01
+    nudged = [dict(row) for row in rows]
+    for row in nudged:
+        for key, value in row.items():
+            if key.endswith("_time_q50") and isinstance(value, float):
+                row[key] = value + 1.5 * dt  # within 2 dt: the same
+            elif key == "control_rms_median" and isinstance(value, float):
+                row[key] = value * (1 + 5e-7)  # within 1e-6 relative: the same
+    assert compare(golden, nudged, dt) == []
+    nudged[0]["control_rms_median"] *= 1 + 1e-5
+    assert len(compare(golden, nudged, dt)) == 1

@@ -6,7 +6,8 @@ The definitions are those of :mod:`fomc.metrics` (which computes them from store
 - periodicity error ||x(t) - x(t - T)||_2 over the plant states (undefined for t < T: counted as
   above the tolerance), tracking error ||x(t) - x*(t)||_2 to a reference orbit;
 - ``*_time``: the first grid time t >= t_on after which the error stays below the tolerance until
-  t_end (NaN when it is above at t_end, or the trajectory stopped);
+  t_end, over at least the last ``dwell`` grid points (NaN otherwise, or if the trajectory
+  stopped);
 - ``steady_*``: RMS over the steady window (the last ``steady_steps`` grid points);
 - ``control_rms``, ``control_peak``: over t >= t_on; ``control_steady_rms`` over the window;
 - ``state_peak``: max |x_i| over the run (how far a trajectory went before it stopped).
@@ -124,16 +125,20 @@ def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, referenc
     return observe
 
 
-def _convergence_time(last_above: np.ndarray, first_on: int, n_steps: int, dt: float):
-    time = (last_above + 1.0) * dt
-    time = np.where(last_above < first_on, first_on * dt, time)
-    return np.where(last_above >= n_steps, np.nan, time)
+def _convergence_time(last_above, first_on: int, n_steps: int, dt: float, dwell: int):
+    start = np.where(last_above < first_on, first_on, last_above + 1.0)  # first step below for good
+    # below over the last `dwell` grid points at least (steps start .. n_steps)
+    return np.where(n_steps + 1 - start >= dwell, start * dt, np.nan)
 
 
-def summarize(solution, *, dt: float, first_on: int, has_reference) -> dict[str, np.ndarray]:
+def summarize(
+    solution, *, dt: float, first_on: int, has_reference, dwell: int = 1
+) -> dict[str, np.ndarray]:
     """Per-trajectory metrics (arrays of shape (B,)) from a run's observed values; NaN for every
     trajectory that did not reach the final time. ``has_reference``: whether the tracking error
-    had a reference, for all (bool) or per trajectory ((B,) bool); NaN where it had none."""
+    had a reference, for all (bool) or per trajectory ((B,) bool); NaN where it had none.
+    ``dwell``: grid points the error must stay below the tolerance at the end to count as
+    converged (the steady window in a study)."""
     values = {name: solution.observed[:, index] for index, name in enumerate(NAMES)}
     done = solution.status == 0
     n_steps = solution.n_steps
@@ -144,7 +149,7 @@ def summarize(solution, *, dt: float, first_on: int, has_reference) -> dict[str,
 
     out = {
         "periodicity_time": _convergence_time(
-            values["periodicity_last_above"], first_on, n_steps, dt
+            values["periodicity_last_above"], first_on, n_steps, dt, dwell
         ),
         "periodicity_error": rms(
             values["steady_periodicity_sq"], values["steady_periodicity_count"]
@@ -157,7 +162,7 @@ def summarize(solution, *, dt: float, first_on: int, has_reference) -> dict[str,
     if referenced.any():
         out["convergence_time"] = np.where(
             referenced,
-            _convergence_time(values["tracking_last_above"], first_on, n_steps, dt),
+            _convergence_time(values["tracking_last_above"], first_on, n_steps, dt, dwell),
             np.nan,
         )
         out["steady_state_error"] = np.where(

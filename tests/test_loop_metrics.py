@@ -62,8 +62,9 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
     assert run.ok.all()
     t_on = switch_on_time(settings, plant, period)
     online = loop_metrics.summarize(
-        run, dt=inputs["dt"], first_on=loop_metrics.on_step(t_on, inputs["dt"]), has_reference=True
-    )
+        run, dt=inputs["dt"], first_on=loop_metrics.on_step(t_on, inputs["dt"]),
+        has_reference=True, dwell=STEADY_PERIODS * delay_steps,
+    )  # fmt: skip
     for b in range(run.batch):
         offline = trajectory_metrics(
             run.t, run.y[b, :, : plant.n], run.aux[b, :, 0], delay_steps=delay_steps,

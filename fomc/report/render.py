@@ -175,7 +175,9 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     )))  # fmt: skip
     blocks.append(_Block("p", (
         "Converged: the tracking error ||x - x*|| to the reference UPO stays below the metric "
-        "tolerance from some time on until the horizon; convergence time: that time, in seconds "
+        "tolerance from some time on until the horizon, and at least over the whole steady "
+        "window (an error that dips below just before the horizon has not converged); "
+        "convergence time: that time, in seconds "
         "after switch-on; steady-state error: RMS of ||x - x*|| over the steady window; "
         "T-periodic: the same with ||x(t) - x(t - T)|| instead. Intervals: Wilson for shares, "
         "percentile bootstrap (2000 resamples) for medians; a scenario that never converged "

@@ -483,7 +483,9 @@ def study_from_mapping(data: Any) -> Study:
         check.fail("engine.memory", memory, '"full" or { kind = "compressed", tolerance = 1e-10 }')
     chunk = check.integer(engine.get("chunk", 1024), "engine.chunk", 1, 1_000_000, 1024)
     samples = check.integer(engine.get("samples", 3), "engine.samples", 0, 100, 3)
-    sample_every = check.integer(engine.get("sample_every", 4), "engine.sample_every", 1, 10_000, 4)
+    sample_every = check.integer(
+        engine.get("sample_every", 10), "engine.sample_every", 1, 10_000, 10
+    )
     keep = engine.get("keep", [])
     if not isinstance(keep, list):
         check.fail("engine.keep", keep, "a list of trajectory indices")

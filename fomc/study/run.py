@@ -146,7 +146,7 @@ def run_chunk(
         kernel_seconds += solution.wall_seconds
         first_on = loop_metrics.on_step(controller.t_on, cell.dt)
         metrics = loop_metrics.summarize(
-            solution, dt=cell.dt, first_on=first_on, has_reference=found
+            solution, dt=cell.dt, first_on=first_on, has_reference=found, dwell=cell.steady_steps
         )
         # times after switch-on: what a comparison across switch-on times needs
         convergence = metrics.get("convergence_time", np.full(solution.batch, np.nan))

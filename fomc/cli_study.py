@@ -16,6 +16,13 @@ def configure(commands) -> None:
     group.add_argument("--force", action="store_true", help="discard a previous run in --out")
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument("--no-report", action="store_true", help="skip report.md / report.html")
+    where = run.add_mutually_exclusive_group()
+    where.add_argument(
+        "--scheduler", help="run the chunks on an existing Dask cluster (tcp://HOST:PORT)"
+    )
+    where.add_argument(
+        "--workers", type=int, help="run the chunks on a local Dask cluster of N processes"
+    )
     regress = commands.add_parser(
         "regress", help="run a study and compare its summary metrics with a golden file"
     )
@@ -81,10 +88,20 @@ def run_run(args: argparse.Namespace) -> int:
     say = (lambda message: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
     say(_describe(study))
     command = " ".join(["fomc", *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
-    summary = run_study(
-        study, out, resume=args.resume, force=args.force,
-        progress=None if args.quiet else Progress(), say=say, command=command,
-    )  # fmt: skip
+    cluster = None
+    if args.scheduler or args.workers:
+        from fomc.study.dask_cluster import Cluster
+
+        cluster = Cluster.connect(args.scheduler) if args.scheduler else Cluster.local(args.workers)
+    try:
+        summary = run_study(
+            study, out, resume=args.resume, force=args.force,
+            progress=None if args.quiet else Progress(), say=say, command=command,
+            cluster=cluster,
+        )  # fmt: skip
+    finally:
+        if cluster is not None:
+            cluster.close()
     if not args.no_report:
         from fomc.report.render import build
 
@@ -93,10 +110,14 @@ def run_run(args: argparse.Namespace) -> int:
             if path.suffix in (".md", ".html"):
                 print(f"wrote {path}")
     share = summary.kernel_seconds / summary.seconds if summary.seconds else 0.0
+    kernels = (
+        f"of which the engine's kernels {summary.kernel_seconds:.1f} s ({100 * share:.0f} %"
+        if cluster is None
+        else f"the workers' kernels {summary.kernel_seconds:.1f} s in all (per worker"
+    )
     print(
         f"wrote {out / 'trajectories.parquet'}: {summary.rows} rows ({summary.chunks_run} chunks "
-        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s, of which the engine's "
-        f"kernels {summary.kernel_seconds:.1f} s ({100 * share:.0f} %, "
+        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s, {kernels}, "
         f"{summary.rate:.3g} trajectory-steps/s)"
     )
     return 0

@@ -98,8 +98,8 @@ def _cell_sentences(summary: pd.DataFrame, axes: list[str]) -> list[str]:
             text += f"; its median steady-state error is {_number(row['steady_state_error_q50'])}"
             if row["periodic"] > row["success"] + 0.2:
                 text += (f", although {_share(row['periodic'])} became T-periodic (median "
-                         f"{_seconds(row['periodicity_time_median'])}): periodic, but on an "
-                         "orbit other than the UPO")  # fmt: skip
+                         f"{_seconds(row['periodicity_time_median'])}): periodic, but not within "
+                         "the tolerance of the UPO")  # fmt: skip
             stopped = 1.0 - row["status_OK"]
             if stopped > 0:
                 text += f"; {_share(stopped)} of its runs stopped (diverged or left the model)"

@@ -91,7 +91,6 @@ class _CellContext:
 
 
 def _prepare_cell(cell: Cell, say: Callable[[str], None]) -> _CellContext:
-    from fomc.controllers.base import Context
     from fomc.orbits import find_orbits
     from fomc.plants import get_plant
 
@@ -108,13 +107,23 @@ def _prepare_cell(cell: Cell, say: Callable[[str], None]) -> _CellContext:
                 f"controllers.{name}", "no unstable period-T orbit found in cell "
                 f"{cell.index}", "a plant with a UPO to target (see fomc upo)",
             )  # fmt: skip
-    context = Context(orbit=target, alpha=cell.alpha, nominal_theta=plant.theta,
-                      constants=cell.constants)  # fmt: skip
     orbit = {"found": len(search.orbits), "target_index": search.target_index}
     if target is not None:
         orbit.update(harmonics=target.harmonics, residual=target.residual,
                      amplitude=target.amplitude())  # fmt: skip
-    return _CellContext(cell, plant, context, target, orbit)
+    return cell_context(cell, target, orbit)
+
+
+def cell_context(cell: Cell, target, orbit: dict | None = None) -> _CellContext:
+    """What a chunk of ``cell`` needs, given the cell's target orbit (found by the client): the
+    same object whether the chunk runs here or on a cluster worker."""
+    from fomc.controllers.base import Context
+    from fomc.plants import get_plant
+
+    plant = get_plant(cell.system)
+    context = Context(orbit=target, alpha=cell.alpha, nominal_theta=plant.theta,
+                      constants=cell.constants)  # fmt: skip
+    return _CellContext(cell, plant, context, target, orbit or {})
 
 
 def run_chunk(
@@ -238,8 +247,12 @@ def run_study(
     progress=None,
     say: Callable[[str], None] = lambda message: None,
     command: str = "",
+    cluster=None,
 ) -> RunSummary:
-    """Run (or resume) ``study`` into the store at ``out``; see the module docstring."""
+    """Run (or resume) ``study`` into the store at ``out``; see the module docstring.
+
+    ``cluster``: None (in this process), or a :class:`fomc.study.dask_cluster.Cluster` whose
+    workers compute the chunks; this process writes them, so the store is the same."""
     from fomc.engine.runtime import ensure_runtime
 
     started = time.perf_counter()
@@ -277,6 +290,7 @@ def run_study(
         "memory": study.memory,
         "versions": _versions(),
         "arch": runtime.arch,
+        "executor": "in-process" if cluster is None else cluster.describe(),
         "threads": runtime.threads,
         "started": _now(),
         "finished": None,
@@ -304,18 +318,29 @@ def run_study(
     if progress is not None:
         progress.start(total_trajectories=study.trajectories * len(study.cells), already=sum(
             c.stop - c.start for c in chunk_plan if c.file_name in done))  # fmt: skip
-    for chunk in chunk_plan:
-        if chunk.file_name in done:
-            continue
-        cell = prepared[chunk.cell]
-        frame, seconds = run_chunk(study, cell, chunk, study.memory)
-        _atomic_parquet(frame, chunks_dir / chunk.file_name)
-        kernel_seconds += seconds
-        steps = (chunk.stop - chunk.start) * len(cell.cell.controllers)
-        trajectory_steps += steps * int(round(cell.cell.t_end / cell.cell.dt))
-        finished += 1
-        if progress is not None:
-            progress.advance(chunk.stop - chunk.start)
+    pending = [chunk for chunk in chunk_plan if chunk.file_name not in done]
+    if cluster is None:
+        results = (
+            (chunk, *run_chunk(study, prepared[chunk.cell], chunk, study.memory))
+            for chunk in pending
+        )
+    else:
+        from fomc.study.dask_cluster import run_on_cluster
+
+        targets = {index: context.reference for index, context in prepared.items()}
+        results = run_on_cluster(cluster, study, pending, targets, say)
+    try:
+        for chunk, frame, seconds in results:  # in the order chunks complete
+            _atomic_parquet(frame, chunks_dir / chunk.file_name)
+            cell = prepared[chunk.cell]
+            kernel_seconds += seconds
+            steps = (chunk.stop - chunk.start) * len(cell.cell.controllers)
+            trajectory_steps += steps * int(round(cell.cell.t_end / cell.cell.dt))
+            finished += 1
+            if progress is not None:
+                progress.advance(chunk.stop - chunk.start)
+    finally:
+        results.close()  # an interrupted run cancels its cluster tasks now, not at collection
     if progress is not None:
         progress.finish()
 

@@ -82,3 +82,36 @@ def orbit_cache(tmp_path_factory):
 
     os.environ["FOMC_CACHE_DIR"] = str(tmp_path_factory.mktemp("fomc-cache"))
     yield
+
+
+def perturbed_duffing_loops(batch, seed, *, x0_spread, theta_spread, tone, **extra):
+    """``(plant, period, delay_steps, orbit, inputs)`` for ``batch`` perturbed FO Duffing closed
+    loops at dt ~ 0.01: x(0) and theta perturbed uniformly, one disturbance tone each (``tone`` =
+    (amplitude, base frequency, frequency step)), the nominal UPO as target and reference;
+    ``inputs`` are run_loop's keyword arguments (``extra`` added)."""
+    from fomc.closed_loop import adjusted_step
+    from fomc.controllers.base import Context
+    from fomc.disturbance import Disturbance
+    from fomc.orbits import find_orbits
+    from fomc.plants import get_plant
+
+    plant = get_plant("duffing")
+    period = plant.forcing_period()
+    dt, delay_steps = adjusted_step(period, 0.01)
+    orbit = find_orbits(
+        plant, alpha=plant.alpha, period=period, theta=plant.theta, constants=plant.constants,
+        harmonics=16, rule="shadowed", dt=0.01,
+    ).target  # fmt: skip
+    context = Context(
+        orbit=orbit, alpha=plant.alpha, nominal_theta=plant.theta, constants=plant.constants
+    )
+    rng = np.random.default_rng(seed)
+    amplitude, frequency, step = tone
+    inputs = dict(
+        initial_states=plant.initial_state + rng.uniform(-x0_spread, x0_spread, (batch, plant.n)),
+        theta=plant.theta * (1 + rng.uniform(-theta_spread, theta_spread, (batch, plant.m))),
+        disturbances=[Disturbance(tones=((amplitude, frequency + step * b, 0.3 * b),))
+                      for b in range(batch)],
+        alpha=plant.alpha, dt=dt, period=period, context=context, **extra,
+    )  # fmt: skip
+    return plant, period, delay_steps, orbit, inputs

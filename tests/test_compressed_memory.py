@@ -19,19 +19,16 @@ import numpy as np
 import pymittagleffler
 import pytest
 import taichi as ti
+from conftest import perturbed_duffing_loops
 
-from fomc.closed_loop import adjusted_step, run_loop, switch_on_time
+from fomc.closed_loop import run_loop, switch_on_time
 from fomc.controllers.adaptive import Adaptive
-from fomc.controllers.base import Context
 from fomc.controllers.linear import Linear
-from fomc.disturbance import Disturbance
 from fomc.engine import FractionalProblem, solve
 from fomc.engine.memory import memory_strategy
 from fomc.engine.memory.compressed import CompressedMemory
 from fomc.engine.memory.soe import compress_kernel
 from fomc.metrics import trajectory_metrics
-from fomc.orbits import find_orbits
-from fomc.plants import get_plant
 from fomc.problems import get_problem
 
 getcontext().prec = 40
@@ -125,25 +122,9 @@ def test_mittag_leffler_solution_with_compressed_memory(alpha):
 @pytest.fixture(scope="module")
 def duffing_study():
     """Six perturbed Duffing closed loops (theta +-5 %, x0 +-0.2, a disturbance tone each)."""
-    plant = get_plant("duffing")
-    period = plant.forcing_period()
-    dt, delay_steps = adjusted_step(period, 0.01)
-    orbits = find_orbits(
-        plant, alpha=plant.alpha, period=period, theta=plant.theta, constants=plant.constants,
-        harmonics=16, rule="shadowed", dt=0.01,
-    )  # fmt: skip
-    context = Context(
-        orbit=orbits.target, alpha=plant.alpha, nominal_theta=plant.theta,
-        constants=plant.constants,
-    )  # fmt: skip
-    rng = np.random.default_rng(4)
-    batch = 6
-    inputs = dict(
-        initial_states=plant.initial_state + rng.uniform(-0.2, 0.2, (batch, plant.n)),
-        theta=plant.theta * (1 + rng.uniform(-0.05, 0.05, (batch, plant.m))),
-        disturbances=[Disturbance(tones=((0.05, 1.0 + 0.1 * b, 0.3 * b),)) for b in range(batch)],
-        alpha=plant.alpha, dt=dt, period=period, context=context,
-    )  # fmt: skip
+    plant, period, delay_steps, _, inputs = perturbed_duffing_loops(
+        6, 4, x0_spread=0.2, theta_spread=0.05, tone=(0.05, 1.0, 0.1)
+    )
     return plant, period, delay_steps, inputs
 
 

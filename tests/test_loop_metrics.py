@@ -3,17 +3,14 @@ the stored time series (fomc.metrics), on the same runs; observing changes nothi
 
 import numpy as np
 import pytest
+from conftest import perturbed_duffing_loops
 
 from fomc import loop_metrics
-from fomc.closed_loop import adjusted_step, run_loop, switch_on_time
+from fomc.closed_loop import run_loop, switch_on_time
 from fomc.controllers.adaptive import Adaptive
-from fomc.controllers.base import Context
 from fomc.controllers.linear import Linear
-from fomc.disturbance import Disturbance
 from fomc.engine.status import Status
 from fomc.metrics import trajectory_metrics
-from fomc.orbits import find_orbits
-from fomc.plants import get_plant
 
 STEADY_PERIODS = 3
 PAIRS = {
@@ -29,26 +26,10 @@ PAIRS = {
 
 @pytest.fixture(scope="module")
 def setup():
-    plant = get_plant("duffing")
-    period = plant.forcing_period()
-    dt, delay_steps = adjusted_step(period, 0.01)
-    orbits = find_orbits(
-        plant, alpha=plant.alpha, period=period, theta=plant.theta, constants=plant.constants,
-        harmonics=16, rule="shadowed", dt=0.01,
-    )  # fmt: skip
-    context = Context(
-        orbit=orbits.target, alpha=plant.alpha, nominal_theta=plant.theta,
-        constants=plant.constants,
-    )  # fmt: skip
-    rng = np.random.default_rng(11)
-    batch = 5
-    inputs = dict(
-        initial_states=plant.initial_state + rng.uniform(-0.3, 0.3, (batch, plant.n)),
-        theta=plant.theta * (1 + rng.uniform(-0.1, 0.1, (batch, plant.m))),
-        disturbances=[Disturbance(tones=((0.1, 1.5, 0.2 * b),)) for b in range(batch)],
-        alpha=plant.alpha, dt=dt, period=period, context=context, t_end=80.0,
-    )  # fmt: skip
-    return plant, period, delay_steps, orbits.target, inputs
+    """Five perturbed Duffing closed loops (theta +-10 %, x0 +-0.3, a tone of 0.1 each)."""
+    return perturbed_duffing_loops(
+        5, 11, x0_spread=0.3, theta_spread=0.1, tone=(0.1, 1.5, 0.0), t_end=80.0
+    )
 
 
 @pytest.mark.parametrize(

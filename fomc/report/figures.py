@@ -13,6 +13,13 @@ COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange")
 MAX_PANELS = 6
 
 
+def _save(figure, path: Path) -> Path:
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
 def _colour(controllers: list[str], name: str) -> str:
     return COLOURS[controllers.index(name) % len(COLOURS)]
 
@@ -79,10 +86,7 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
             panel.set_xscale("log")
         panel.grid(alpha=0.3)
         panel.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path)
 
 
 def paired_scatter(table: pd.DataFrame, first: str, second: str, path: Path) -> Path:
@@ -111,10 +115,7 @@ def paired_scatter(table: pd.DataFrame, first: str, second: str, path: Path) -> 
         figure.colorbar(scatter, ax=panel, label="sweep cell")
     panel.legend(fontsize=8)
     panel.grid(alpha=0.3, which="both")
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path)
 
 
 def robustness(curves: pd.DataFrame, axis: str, path: Path) -> Path:
@@ -148,10 +149,7 @@ def robustness(curves: pd.DataFrame, axis: str, path: Path) -> Path:
         panel.set_xlabel(axis)
         panel.grid(alpha=0.3)
         panel.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path)
 
 
 def time_series(samples: pd.DataFrame, cell: int, path: Path, count: int = 3) -> Path:
@@ -173,7 +171,4 @@ def time_series(samples: pd.DataFrame, cell: int, path: Path, count: int = 3) ->
         panel.grid(alpha=0.3)
         panel.legend(fontsize=7, loc="upper right", ncol=3)
     panels[-1, 0].set_xlabel("t [s]")
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save(figure, path)

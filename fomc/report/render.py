@@ -28,11 +28,8 @@ class _Block:
 
 
 def _seconds(value: float) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "n/a"
-    if math.isinf(value):
-        return "not reached"
-    return f"{value:.3g} s"
+    text = _number(value)
+    return text if text in ("n/a", "not reached") else f"{text} s"
 
 
 def _number(value: float) -> str:

@@ -108,7 +108,7 @@ def compute_chunk(source: dict, cell: int, start: int, stop: int, target):
             _studies[key] = study_from_mapping(source)
         study = _studies[key]
         context = cell_context(study.cells[cell], target)
-        return run_chunk(study, context, Chunk(cell, start, stop), study.memory)
+        return run_chunk(study, context, Chunk(cell, start, stop))
 
 
 def run_on_cluster(cluster: Cluster, study, pending, targets: dict, say) -> Iterator[tuple]:

@@ -126,12 +126,23 @@ def cell_context(cell: Cell, target, orbit: dict | None = None) -> _CellContext:
     return _CellContext(cell, plant, context, target, orbit or {})
 
 
-def run_chunk(
-    study: Study, prepared: _CellContext, chunk: Chunk, memory
-) -> tuple[pd.DataFrame, float]:
+def _run_scenarios(study: Study, prepared: _CellContext, controller, scenarios, **options):
+    """One controller on sampled scenarios of a cell: the one run_loop call of a study (the
+    chunks and the sample time series differ only in ``options``)."""
+    from fomc.closed_loop import run_loop
+
+    cell = prepared.cell
+    return run_loop(
+        prepared.plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,
+        dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
+        disturbances=scenarios.disturbance, period=cell.period, context=prepared.context,
+        memory=study.memory, **options,
+    )  # fmt: skip
+
+
+def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.DataFrame, float]:
     """The rows of one chunk (every controller on the same scenarios) and the kernel seconds."""
     from fomc import loop_metrics
-    from fomc.closed_loop import run_loop
     from fomc.engine.status import describe
 
     cell, plant = prepared.cell, prepared.plant
@@ -145,12 +156,9 @@ def run_chunk(
         reference, list) else np.full(len(scenarios.indices), reference is not None)  # fmt: skip
     frames, kernel_seconds = [], 0.0
     for name, controller in cell.controllers.items():
-        solution = run_loop(
-            plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,
-            dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
-            disturbances=scenarios.disturbance, period=cell.period, context=prepared.context,
-            save_every=max(1, round(cell.t_end / cell.dt)), memory=memory, metrics=settings,
-            reference=reference,
+        solution = _run_scenarios(
+            study, prepared, controller, scenarios, metrics=settings, reference=reference,
+            save_every=max(1, round(cell.t_end / cell.dt)),
         )  # fmt: skip
         kernel_seconds += solution.wall_seconds
         first_on = loop_metrics.on_step(controller.t_on, cell.dt)
@@ -320,10 +328,7 @@ def run_study(
             c.stop - c.start for c in chunk_plan if c.file_name in done))  # fmt: skip
     pending = [chunk for chunk in chunk_plan if chunk.file_name not in done]
     if cluster is None:
-        results = (
-            (chunk, *run_chunk(study, prepared[chunk.cell], chunk, study.memory))
-            for chunk in pending
-        )
+        results = ((chunk, *run_chunk(study, prepared[chunk.cell], chunk)) for chunk in pending)
     else:
         from fomc.study.dask_cluster import run_on_cluster
 
@@ -370,19 +375,14 @@ def _gather(study: Study, paths: list[Path]) -> pd.DataFrame:
 
 def _samples(study: Study, prepared: dict) -> pd.DataFrame:
     """Decimated time series of the kept trajectories of every cell, every controller."""
-    from fomc.closed_loop import run_loop
-
     frames = []
     for cell_context in prepared.values():
         cell, plant = cell_context.cell, cell_context.plant
         scenarios = sample(study.seed, cell, study.series_indices)
         for name, controller in cell.controllers.items():
-            solution = run_loop(
-                plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,
-                dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
-                disturbances=scenarios.disturbance, period=cell.period,
-                context=cell_context.context, save_every=study.sample_every, memory=study.memory,
-            )  # fmt: skip
+            solution = _run_scenarios(
+                study, cell_context, controller, scenarios, save_every=study.sample_every
+            )
             reference = None
             if cell_context.reference is not None:
                 reference = cell_context.reference(solution.t)

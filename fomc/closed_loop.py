@@ -15,7 +15,6 @@ number of steps: ``delay_steps = round(T / dt)`` and the step actually used is `
 (:func:`adjusted_step`).
 """
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -27,7 +26,7 @@ from fomc import loop_metrics
 from fomc import orbit_series as series
 from fomc.controllers.base import Controller
 from fomc.engine.problem import FractionalProblem, past_value
-from fomc.errors import FomcInputError
+from fomc.grid import adjusted_step  # noqa: F401  (re-exported: callers import it from here)
 from fomc.plants.base import Plant
 
 U_CHANNEL, S_CHANNEL = 0, 1
@@ -39,14 +38,6 @@ def switch_on_time(settings: Controller, plant: Plant, period: float) -> float:
     if settings.t_on is not None:
         return float(settings.t_on)
     return plant.paper.get("t_on_periods", 4) * period
-
-
-def adjusted_step(period: float, dt: float) -> tuple[float, int]:
-    """The step ``T / round(T / dt)`` that puts x(t - T) on the grid, and ``round(T / dt)``."""
-    if not (math.isfinite(dt) and dt > 0):
-        raise FomcInputError("dt", dt, "a number > 0")
-    delay_steps = max(1, round(period / dt))
-    return period / delay_steps, delay_steps
 
 
 @dataclass

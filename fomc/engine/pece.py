@@ -33,6 +33,7 @@ from fomc.engine.solution import Solution
 from fomc.engine.status import Status
 from fomc.engine.weights import step_factors
 from fomc.errors import FomcInputError
+from fomc.grid import step_count
 
 TASK_GRAIN = 512
 _kernels: dict[tuple[FractionalProblem, str], Callable] = {}
@@ -224,7 +225,7 @@ def validate_grid(alpha: float, dt: float, t_end: float) -> int:
         raise FomcInputError("dt", dt, "dt > 0")
     if t_end < dt:
         raise FomcInputError("t_end", t_end, f"t_end >= dt = {dt}")
-    n_steps = int(math.floor(t_end / dt + 1e-9))
+    n_steps = step_count(t_end, dt)
     if n_steps >= 2**31 - 2:
         raise FomcInputError("t_end", t_end, f"fewer than 2^31 steps of dt = {dt}")
     return n_steps

@@ -25,7 +25,13 @@ from typing import ClassVar
 import numpy as np
 import taichi as ti
 
-from fomc.controllers.base import Controller, check_number, check_vector
+from fomc.controllers.base import (
+    MAX_SETTING,
+    Controller,
+    check_flag,
+    check_number,
+    check_vector,
+)
 from fomc.errors import FomcInputError
 
 SWITCHING = {"sgn": 0, "sat": 1, "tanh": 2}
@@ -105,15 +111,16 @@ class Adaptive(Controller):
         eta = check_vector("adaptive.eta", s.eta, plant.n)
         check_vector("adaptive.gamma", s.gamma, plant.m, nonnegative=True)
         check_vector("adaptive.theta_hat0", s.theta_hat0, plant.m)
-        check_number("adaptive.gamma_k", s.gamma_k, low=0.0)
-        check_number("adaptive.k_hat0", s.k_hat0, low=0.0)
-        check_number("adaptive.mu", s.mu, low=0.0, low_open=True)
-        check_number("adaptive.M", s.M, low=0.0)
+        check_number("adaptive.gamma_k", s.gamma_k, low=0.0, high=MAX_SETTING)
+        check_number("adaptive.k_hat0", s.k_hat0, low=0.0, high=MAX_SETTING)
+        check_number("adaptive.mu", s.mu, low=0.0, low_open=True, high=MAX_SETTING)
+        check_number("adaptive.M", s.M, low=0.0, high=MAX_SETTING)
         check_number("adaptive.memory_factor", s.memory_factor, low=0.0, high=1.0)
-        if s.switching not in SWITCHING:
+        check_flag("adaptive.remark3", s.remark3)
+        if not isinstance(s.switching, str) or s.switching not in SWITCHING:
             raise FomcInputError("adaptive.switching", s.switching, ", ".join(SWITCHING))
-        if s.switching != "sgn":
-            check_number("adaptive.delta", s.delta, low=0.0, low_open=True)
+        # the boundary layer: wider than the largest state the engine keeps means sw = S / delta
+        check_number("adaptive.delta", s.delta, low=0.0, low_open=True, high=MAX_SETTING)
         alpha = plant.alpha if alpha is None else alpha
         roots, margin = matignon_roots(eta, alpha)
         if margin <= 0:
@@ -125,6 +132,11 @@ class Adaptive(Controller):
                 f"min |arg| = {margin + alpha * math.pi / 2:.4g}",
             )
         check_vector("adaptive.eta", eta, plant.n, positive=True)  # the paper's eta_i > 0
+
+    def resolved_settings(self, plant) -> dict:
+        """Every setting with the plant's paper defaults filled in (eta, gamma, gamma_k,
+        theta_hat0, k_hat0), as JSON-able data."""
+        return super(Adaptive, self.resolved(plant)).resolved_settings(plant)
 
     def encode(self, plant, context) -> dict:
         s = self.resolved(plant)

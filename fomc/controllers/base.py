@@ -26,14 +26,35 @@ import numpy as np
 
 from fomc.errors import FomcInputError
 
+#: The largest gain, rate or bound a controller setting may have. Physically: the explicit PECE
+#: step is stable for a stiffness of about 1 / h^a (h^a ~ 0.005 at the default step), so a gain of
+#: 1e6 already makes a trajectory diverge in its first steps; beyond it only overflow is new.
+MAX_SETTING = 1e6
+
 
 def check_vector(
-    field: str, value: Any, size: int, *, positive: bool = False, nonnegative: bool = False
+    field: str,
+    value: Any,
+    size: int,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    high: float = MAX_SETTING,
 ) -> tuple[float, ...]:
-    """``value`` as a tuple of ``size`` finite floats; names ``field`` in the error otherwise."""
-    array = np.atleast_1d(np.asarray(value, dtype=np.float64)) if value is not None else None
+    """``value`` as a tuple of ``size`` finite floats with |entry| <= ``high``; names ``field`` in
+    the error otherwise (never raises anything else, whatever ``value`` is)."""
+    array = None
+    if value is not None and not isinstance(value, (bool, str, bytes, dict)):
+        try:
+            array = np.atleast_1d(np.asarray(value, dtype=np.float64))
+        except (TypeError, ValueError, OverflowError):
+            array = None
+    if array is not None and any(isinstance(v, bool) for v in np.ravel(np.asarray(value, object))):
+        array = None  # true/false are not gains
     if array is None or array.ndim != 1 or array.shape[0] != size or not np.all(np.isfinite(array)):
         raise FomcInputError(field, value, f"{size} finite numbers")
+    if np.any(np.abs(array) > high):
+        raise FomcInputError(field, value, f"{size} numbers of magnitude <= {high:g}")
     if positive and np.any(array <= 0):
         raise FomcInputError(field, value, "every entry > 0")
     if nonnegative and np.any(array < 0):
@@ -49,16 +70,26 @@ def check_number(
     high: float = math.inf,
     low_open: bool = False,
 ) -> float:
-    """``value`` as a float in [low, high] (or (low, high] with ``low_open``)."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        number = math.nan
+    """``value`` as a float in [low, high] (or (low, high] with ``low_open``); booleans, strings
+    and integers too large for a float are refused."""
+    number = math.nan
+    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.nan
     below = number <= low if low_open else number < low
     if not math.isfinite(number) or below or number > high:
         bracket = "(" if low_open else "["
         raise FomcInputError(field, value, f"a number in {bracket}{low:g}, {high:g}]")
     return number
+
+
+def check_flag(field: str, value: Any) -> bool:
+    """``value`` as a bool: only true or false (a string such as "no" is not false)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise FomcInputError(field, value, "true or false")
+    return bool(value)
 
 
 @dataclass(frozen=True)
@@ -106,8 +137,19 @@ class Controller(ABC):
         if self.t_on is not None:
             check_number(f"{self.name}.t_on", self.t_on, low=0.0)
         if self.u_max is not None:
-            check_number(f"{self.name}.u_max", self.u_max, low=0.0, low_open=True)
+            # 1e12: "no saturation" in any unit a plant of states up to 1e6 could use
+            check_number(f"{self.name}.u_max", self.u_max, low=0.0, low_open=True, high=1e12)
 
     def settings(self) -> dict[str, Any]:
         """The settings as plain data (for metrics.json and reports)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def resolved_settings(self, plant) -> dict[str, Any]:
+        """Every setting as the controller uses it on ``plant``, defaults filled in (the plant's
+        paper values and the like), as JSON-able data: tuples become lists. A setting that is
+        only known once the target orbit is (the linear controller's automatic gains) reads
+        "auto"."""
+        return {
+            key: list(value) if isinstance(value, tuple) else value
+            for key, value in self.settings().items()
+        }

@@ -25,7 +25,7 @@ import numpy as np
 import taichi as ti
 
 from fomc import orbit_series as series
-from fomc.controllers.base import Controller, check_number, check_vector
+from fomc.controllers.base import MAX_SETTING, Controller, check_flag, check_number, check_vector
 from fomc.errors import FomcInputError
 from fomc.plants.base import drift, evaluate_plant
 
@@ -96,7 +96,16 @@ class Linear(Controller):
         super().check(plant, alpha)
         if self.gains is not None:
             check_vector("linear.gains", self.gains, plant.n, nonnegative=True)
-        check_number("linear.bandwidth", self.bandwidth, low=0.0, low_open=True)
+        check_number("linear.bandwidth", self.bandwidth, low=0.0, low_open=True, high=MAX_SETTING)
+        check_flag("linear.divide_by_g", self.divide_by_g)
+
+    def resolved_settings(self, plant) -> dict:
+        """Every setting; ``gains`` "auto" when the gain rule sets them from the target orbit (the
+        gains used are known only then: :meth:`design`)."""
+        out = super().resolved_settings(plant)
+        if self.gains is None:
+            out["gains"] = "auto"
+        return out
 
     @classmethod
     def blocks(cls, plant) -> list[tuple[str, int]]:

@@ -10,7 +10,7 @@ from typing import ClassVar
 
 import taichi as ti
 
-from fomc.controllers.base import Controller, check_vector
+from fomc.controllers.base import Controller, check_flag, check_vector
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,11 @@ class Pyragas(Controller):
     def check(self, plant, alpha: float | None = None) -> None:
         super().check(plant, alpha)
         check_vector("pyragas.gains", self.resolved_gains(plant), plant.n, nonnegative=True)
+        check_flag("pyragas.divide_by_g", self.divide_by_g)
+
+    def resolved_settings(self, plant) -> dict:
+        """Every setting, the default gains filled in."""
+        return {**super().resolved_settings(plant), "gains": list(self.resolved_gains(plant))}
 
     @classmethod
     def blocks(cls, plant) -> list[tuple[str, int]]:

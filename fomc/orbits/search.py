@@ -22,13 +22,15 @@
    ``"largest"`` / ``"smallest"`` (amplitude), or ``"index:K"`` (any orbit, by its place in the
    list, which is sorted by amplitude then mean).
 
-Results are cached on disk (JSON) keyed by plant, theta, constants, order, period and settings:
+Results are cached on disk (JSON) keyed by plant (its name and a hash of its module's source,
+:func:`fomc.provenance.plant_code_digest`), theta, constants, order, period and settings:
 ``$FOMC_CACHE_DIR`` or ``~/.cache/fomc``.
 """
 
 import hashlib
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,9 +40,13 @@ from fomc.closed_loop import adjusted_step, run_loop
 from fomc.errors import FomcInputError
 from fomc.orbits.harmonic_balance import Orbit, series_of, solve_harmonic_balance
 from fomc.plants.base import Plant
+from fomc.provenance import plant_code_digest
 
 SEARCH_VERSION = 3
 RULES = ("shadowed", "largest", "smallest", "index:K")
+#: The largest K of "index:K": a search keeps at most ``starts`` (24 by default) distinct orbits.
+MAX_ORBIT_INDEX = 999
+_INDEX_RULE = re.compile(r"index:([0-9]{1,3})")
 
 
 @dataclass(frozen=True)
@@ -183,17 +189,25 @@ def find_orbits(
     growth: float = 3.0,
     cross_check_periods: int = 20,
     use_cache: bool = True,
+    rule_field: str = "plant.orbit_rule",
 ) -> OrbitSearch:
-    """Search, check, select, cross-check (see the module docstring); cached on disk."""
+    """Search, check, select, cross-check (see the module docstring); cached on disk.
+
+    ``rule`` is parsed first (:func:`parse_orbit_rule`); a rule that cannot be applied to the
+    orbits found (``index:K`` past the last) is a :class:`FomcInputError` naming ``rule_field``,
+    raised after the search (which is cached). ``use_cache=False`` neither reads nor writes the
+    cache."""
     alpha = float(plant.alpha if alpha is None else alpha)
     period = float(plant.period if period is None else period)
     theta = tuple(float(v) for v in (plant.theta if theta is None else theta))
     constants = tuple(float(v) for v in (plant.constants if constants is None else constants))
-    _check_rule(rule)
+    parse_orbit_rule(rule, rule_field)
     if not (isinstance(harmonics, int) and 4 <= harmonics <= 256):
         raise FomcInputError("harmonics", harmonics, "an integer in [4, 256]")
     key = {
         "plant": plant.name,
+        # the equations, not just the name: an edited plant must not get its old orbits back
+        "plant_code": plant_code_digest(plant),
         "alpha": alpha,
         "period": period,
         "theta": theta,
@@ -210,7 +224,7 @@ def find_orbits(
     path = _cache_path(key)
     if use_cache and path.exists():
         cached = OrbitSearch.from_dict(json.loads(path.read_text()))
-        return _with_rule(cached, rule)
+        return _with_rule(cached, rule, rule_field)
 
     from fomc.controllers.none import OpenLoop
 
@@ -327,38 +341,56 @@ def find_orbits(
         dt=dt_used,
         starts=len(guesses),
     )
-    search = _with_rule(search, rule)
-    if use_cache:
+    if use_cache:  # before the rule is applied: the orbits found do not depend on it
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(search.to_dict()))
-    return search
+    return _with_rule(search, rule, rule_field)
 
 
-def _check_rule(rule: str) -> None:
-    if rule in ("shadowed", "largest", "smallest"):
-        return
-    if rule.startswith("index:") and rule[6:].isdigit():
-        return
-    raise FomcInputError("rule", rule, ", ".join(RULES))
+def parse_orbit_rule(rule: object, field: str = "plant.orbit_rule") -> tuple[str, int | None]:
+    """``rule`` as (kind, K): ("shadowed" | "largest" | "smallest", None) or ("index", K).
+
+    The one parser of target rules (a study file's ``plant.orbit_rule``, ``fomc upo --rule``);
+    anything else is a :class:`FomcInputError` naming ``field`` and the allowed forms. Whether
+    orbit K exists is known only after the search (:func:`find_orbits` says so, naming ``field``).
+    """
+    if isinstance(rule, str):
+        if rule in RULES[:3]:
+            return rule, None
+        match = _INDEX_RULE.fullmatch(rule)
+        if match:
+            return "index", int(match.group(1))
+    raise FomcInputError(
+        field, rule, f"shadowed, largest, smallest or index:K with K = 0 .. {MAX_ORBIT_INDEX}"
+    )
 
 
-def _with_rule(search: OrbitSearch, rule: str) -> OrbitSearch:
+def _with_rule(search: OrbitSearch, rule: str, field: str = "plant.orbit_rule") -> OrbitSearch:
     """The search with ``target_index`` chosen by ``rule`` among the unstable orbits; orbits that
-    the delayed-feedback cross-check confirms are preferred (a T-only controller can hold them)."""
+    the delayed-feedback cross-check confirms are preferred (a T-only controller can hold them).
+    ``index:K`` picks orbit K of the list, stable or not; a K beyond the orbits found is a
+    :class:`FomcInputError` naming ``field`` and how many were found."""
     from dataclasses import replace
 
+    kind, wanted = parse_orbit_rule(rule, field)
     unstable = [i for i, o in enumerate(search.orbits) if o.unstable]
     confirmed = [i for i in unstable if search.orbits[i].confirmed]
     pool = confirmed or unstable
     index: int | None = None
-    if rule.startswith("index:"):
-        index = int(rule[6:])
-        if index >= len(search.orbits):
-            raise FomcInputError("rule", rule, f"index:0 .. index:{len(search.orbits) - 1}")
+    if kind == "index":
+        found = len(search.orbits)
+        if wanted >= found:
+            allowed = (
+                f"index:0 .. index:{found - 1} ({found} period-T orbits found)"
+                if found
+                else "a rule other than index:K (no period-T orbit was found)"
+            )
+            raise FomcInputError(field, rule, allowed)
+        index = wanted
     elif pool:
-        if rule == "shadowed":
+        if kind == "shadowed":
             index = min(pool, key=lambda i: search.orbits[i].shadow_distance)
-        elif rule == "largest":
+        elif kind == "largest":
             index = max(pool, key=lambda i: search.orbits[i].amplitude)
         else:
             index = min(pool, key=lambda i: search.orbits[i].amplitude)

@@ -112,7 +112,7 @@ def named_values(kind: str, names, nominal, given: Any) -> tuple[float, ...]:
     def finite(field: str, value: Any) -> float:
         try:
             number = float("nan") if isinstance(value, bool) else float(value)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an integer of 400 digits
             number = float("nan")
         if not np.isfinite(number):
             raise FomcInputError(field, value, "a finite number")

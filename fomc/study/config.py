@@ -4,40 +4,88 @@ A study file has the tables ``[study]``, ``[plant]``, ``[time]``, ``[uncertainty
 ``[controllers.NAME]``, ``[metrics]``, ``[engine]`` and an optional ``[sweep]``; ``studies/``
 holds examples and ``fomc validate STUDY.toml`` checks one. Every mistake becomes one
 :class:`~fomc.errors.FomcInputError` naming the field as a dotted path, what was given and what is
-allowed; :func:`load_study` raises them together (:class:`StudyErrors`).
+allowed; :func:`load_study` raises them together (:class:`StudyErrors`), one line each (at most
+:data:`MAX_ERRORS`; a mistake made in many sweep cells is one line with the count of cells).
 
 Times are seconds or multiples of the UPO period written ``"4T"`` / ``"0.5T"``. Distributions:
 a number (fixed), ``{distribution = "uniform", low, high}`` or ``{distribution = "normal", mean,
 std}``; vectors take a list per bound, or one number for every component.
 
-A sweep is a grid: ``[sweep]`` maps dotted paths of the study (any scalar setting) to lists of
-values; each combination is a cell, validated as a study of its own.
+A sweep is a grid: ``[sweep]`` maps dotted paths of the study (any scalar setting outside
+``[study]`` and ``[engine]``, which apply to every cell) to lists of distinct scalar values; each
+combination is a cell (at most :data:`MAX_CELLS`), validated as a study of its own.
+
+Validated means runnable: every value is bounded by a physically argued range (below), so that
+no validated study overflows, or asks for more than the engine can hold, at run time. What only
+the run can know (whether orbit K of ``plant.orbit_rule = "index:K"`` exists) is said by the run
+in the same terms (:func:`fomc.orbits.search.find_orbits`).
+
+Validation starts no Taichi runtime (it imports the plant and controller modules, which import
+Taichi, but compiles and runs nothing).
 """
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import itertools
 import json
 import math
 import re
+import stat
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from fomc.errors import FomcInputError
+from fomc.errors import FomcInputError, shown
 
 TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", "engine", "sweep")
+#: Tables that apply to the whole study: a sweep cannot vary them per cell.
+STUDY_WIDE = ("study", "engine", "sweep")
 DISTRIBUTIONS = ("uniform", "normal")
 MAX_TRAJECTORIES = 10_000_000
+#: The most cells a sweep may have: each cell is validated (and later searched for orbits) on
+#: its own; 1000 cells validate in well under a second.
+MAX_CELLS = 1000
+#: The most lines one :class:`StudyErrors` prints; the rest are counted in a last line.
+MAX_ERRORS = 40
+#: A study file is a few kB; this bounds the parse time (tomllib reads ~1 MB/s) and memory.
+MAX_FILE_BYTES = 256 * 1024
+#: Tables and lists nest at most this deep (a study file needs 4: uncertainty.disturbance.bias.low).
+MAX_DEPTH = 8
+#: Values (table entries and list items, all levels) a study may hold.
+MAX_VALUES = 20_000
+#: Steps of dt per trajectory: about a day of compute per trajectory at the engine's speed, and the
+#: largest history the compressed memory's weights are fitted for.
+MAX_STEPS = 100_000_000
+#: The engine's state bound (:func:`fomc.closed_loop.run_loop`'s ``state_bound``): a state beyond
+#: it stops a trajectory as OUT_OF_BOUNDS. Initial states, disturbance levels and tolerances are
+#: bounded by it: a larger value stops every trajectory at its first step.
+MAX_STATE = 1e6
+#: Forcing angular frequencies [rad/s]: three orders of magnitude either side of the paper's (1
+#: and 25 rad/s); beyond them the period follows to below a millisecond or above an hour.
+FORCING_RANGE = (1e-3, 1e3)
+#: A UPO period holds at most this many forcing periods: the orbit search starts the stability
+#: check at every forcing phase in T (one start per forcing period), per orbit found.
+MAX_FORCING_PERIODS = 100
+#: Longest study name (it names the results folder) and description.
+MAX_NAME = 100
+MAX_DESCRIPTION = 10_000
+MAX_CONTROLLERS = 16
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+_SCALAR = (str, int, float, bool)
 
 
 class StudyErrors(FomcInputError):
     """Several mistakes in one study file; ``errors`` lists them, ``str`` is one line each."""
 
     def __init__(self, errors: list[FomcInputError]) -> None:
+        if len(errors) > MAX_ERRORS:
+            rest = len(errors) - (MAX_ERRORS - 1)
+            errors = [
+                *errors[: MAX_ERRORS - 1],
+                FomcInputError("study file", f"{rest} more mistakes", "fix the ones above first"),
+            ]
         self.errors = errors
         first = errors[0]
         super().__init__(first.field, first.given, first.allowed)
@@ -63,6 +111,15 @@ class Distribution:
             return float(generator.uniform(self.low, self.high))
         return float(generator.normal(self.low, self.high))
 
+    def resolved(self) -> dict[str, Any]:
+        """As JSON-able data: {"value"}, {"distribution": "uniform", "low", "high"} or
+        {"distribution": "normal", "mean", "std"}."""
+        if self.kind == "fixed":
+            return {"value": self.low}
+        if self.kind == "uniform":
+            return {"distribution": "uniform", "low": self.low, "high": self.high}
+        return {"distribution": "normal", "mean": self.low, "std": self.high}
+
 
 @dataclass(frozen=True)
 class Uncertainty:
@@ -79,6 +136,20 @@ class Uncertainty:
     amplitude: Distribution
     frequency: Distribution
     phase: Distribution
+
+    def resolved(self) -> dict[str, Any]:
+        """As JSON-able data, every distribution spelled out."""
+        return {
+            "theta": {"distribution": self.theta_kind, "relative": self.theta_relative},
+            "initial_state": [d.resolved() for d in self.initial_state],
+            "disturbance": {
+                "components": self.components,
+                "bias": self.bias.resolved(),
+                "amplitude": self.amplitude.resolved(),
+                "frequency": self.frequency.resolved(),
+                "phase": self.phase.resolved(),
+            },
+        }
 
 
 @dataclass(frozen=True)
@@ -104,6 +175,46 @@ class Cell:
     orbit_rule: str
     reference: str = "nominal"  # the tracking error's orbit: the nominal plant's, or each one's own
 
+    def resolved(self) -> dict[str, Any]:
+        """Every setting of the cell as it runs, defaults filled in, as JSON-able data (times
+        in seconds; see :meth:`Study.resolved`)."""
+        from fomc.grid import step_count
+        from fomc.plants import get_plant
+
+        plant = get_plant(self.system)
+        return {
+            "index": self.index,
+            "coordinates": dict(self.coordinates),
+            "plant": {
+                "system": self.system,
+                "scenario": self.scenario,
+                "alpha": self.alpha,
+                "period": self.period,
+                "constants": dict(zip(plant.constant_names, self.constants, strict=True)),
+                "theta_nominal": dict(zip(plant.theta_names, plant.theta, strict=True)),
+                "harmonics": self.harmonics,
+                "orbit_rule": self.orbit_rule,
+            },
+            "time": {
+                "dt": self.dt,
+                "delay_steps": self.delay_steps,
+                "t_end": self.t_end,
+                "steps": step_count(self.t_end, self.dt),
+                "control_on": self.control_on,
+            },
+            "uncertainty": self.uncertainty.resolved(),
+            "controllers": {
+                name: {"kind": settings.name, **settings.resolved_settings(plant)}
+                for name, settings in self.controllers.items()
+            },
+            "metrics": {
+                "tolerance": self.tolerance,
+                "steady_window": self.steady_steps * self.dt,
+                "steady_steps": self.steady_steps,
+                "reference": self.reference,
+            },
+        }
+
 
 @dataclass(frozen=True)
 class Study:
@@ -119,17 +230,81 @@ class Study:
     sample_every: int
     keep: tuple[int, ...]
     source: dict[str, Any] = field(repr=False)
+    description: str = ""
 
     @property
     def series_indices(self) -> list[int]:
         """Trajectories whose decimated time series are kept: the first ``samples`` and ``keep``."""
         return sorted(set(range(self.samples)) | set(self.keep))
 
+    def resolved(self) -> dict[str, Any]:
+        """Every resolved setting, as JSON-able data (``json.dumps`` takes it as is):
+
+        ``{"name", "seed", "trajectories", "description", "engine": {"memory": {"kind", and
+        "tolerance" for compressed}, "chunk", "samples", "sample_every", "keep": [...]},
+        "cells": [Cell.resolved(), ...]}``, a cell being ``{"index", "coordinates": {path:
+        value}, "plant": {"system", "scenario", "alpha", "period" [s], "constants": {name:
+        value}, "theta_nominal": {name: value}, "harmonics", "orbit_rule"}, "time": {"dt" [s],
+        "delay_steps", "t_end" [s], "steps", "control_on" [s]}, "uncertainty": {...},
+        "controllers": {name: {"kind", every setting with its default filled in}}, "metrics":
+        {"tolerance", "steady_window" [s], "steady_steps", "reference"}}``.
+        """
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "trajectories": self.trajectories,
+            "description": self.description,
+            "engine": {
+                "memory": _resolved_memory(self.memory),
+                "chunk": self.chunk,
+                "samples": self.samples,
+                "sample_every": self.sample_every,
+                "keep": list(self.keep),
+            },
+            "cells": [cell.resolved() for cell in self.cells],
+        }
+
+    def code_digests(self) -> dict[str, dict[str, str]]:
+        """Hashes of the source of the plant and controller modules the study runs
+        (:mod:`fomc.provenance`): ``{"plants": {system: hash}, "controllers": {kind: hash}}``."""
+        from fomc.controllers import controller_class
+        from fomc.plants import get_plant
+        from fomc.provenance import controller_code_digest, plant_code_digest
+
+        systems = {cell.system for cell in self.cells}
+        kinds = {c.name for cell in self.cells for c in cell.controllers.values()}
+        return {
+            "plants": {s: plant_code_digest(get_plant(s)) for s in sorted(systems)},
+            "controllers": {k: controller_code_digest(controller_class(k)) for k in sorted(kinds)},
+        }
+
     @property
     def digest(self) -> str:
-        """A hash of the resolved study: a resumed run must match it."""
-        text = json.dumps(self.source, sort_keys=True, default=str)
+        """A hash of what the results depend on: the resolved study (:meth:`resolved`, without
+        the free-text description), the fomc version and the code of the plants and controllers
+        it runs (:meth:`code_digests`). Equivalent files (``"19T"`` or the same time in seconds,
+        a default written out or left out) have the same digest; a new fomc version, an edited
+        plant or controller gives a new one (a resumed run must match it)."""
+        import fomc
+
+        resolved = self.resolved()
+        resolved.pop("description")
+        text = json.dumps(
+            {"study": resolved, "fomc": fomc.__version__, "code": self.code_digests()},
+            sort_keys=True,
+            allow_nan=False,
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _resolved_memory(memory: Any) -> dict[str, Any]:
+    from fomc.engine.memory import memory_strategy
+
+    strategy = memory_strategy(memory)
+    out: dict[str, Any] = {"kind": strategy.name}
+    if hasattr(strategy, "tolerance"):
+        out["tolerance"] = strategy.tolerance
+    return out
 
 
 class _Checker:
@@ -140,6 +315,9 @@ class _Checker:
 
     def fail(self, path: str, given: Any, allowed: str) -> None:
         self.errors.append(FomcInputError(path, given, allowed))
+
+    def failed(self, path: str) -> bool:
+        return any(e.field == path for e in self.errors)
 
     def table(self, data: Any, path: str, allowed_keys, required=()) -> dict:
         if not isinstance(data, dict):
@@ -154,26 +332,26 @@ class _Checker:
         return data
 
     def number(self, value: Any, path: str, low=None, high=None, low_open=False, default=0.0):
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float))
-            or not math.isfinite(value)
-        ):
-            self.fail(path, value, _range_text(low, high, low_open) or "a finite number")
+        """``value`` as a finite float in the range; integers of any size and NaN included."""
+        number = _finite(value)
+        allowed = _range_text(low, high, low_open) or "a finite number"
+        if number is None:
+            self.fail(path, value, allowed)
             return default
-        if (low is not None and (value < low or (low_open and value == low))) or (
-            high is not None and value > high
+        if (low is not None and (number < low or (low_open and number == low))) or (
+            high is not None and number > high
         ):
-            self.fail(path, value, _range_text(low, high, low_open))
+            self.fail(path, value, allowed)
             return default
-        return float(value)
+        return number
 
     def integer(self, value: Any, path: str, low: int, high: int | None = None, default=1) -> int:
+        allowed = f"an integer >= {low}" + (f" and <= {high}" if high is not None else "")
         if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(path, value, f"an integer >= {low}" + (f" and <= {high}" if high else ""))
+            self.fail(path, value, allowed)
             return default
         if value < low or (high is not None and value > high):
-            self.fail(path, value, f"an integer >= {low}" + (f" and <= {high}" if high else ""))
+            self.fail(path, value, allowed)
             return default
         return value
 
@@ -184,52 +362,77 @@ class _Checker:
         return value
 
 
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float, or None: not a number (booleans are not), NaN, infinite, or
+    an integer beyond the float range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
 def _range_text(low, high, low_open) -> str:
     if low is None and high is None:
         return ""
-    if high is None:
-        return f"a number {'>' if low_open else '>='} {low:g}"
+    if high is None or high >= MAX_STATE:  # a bound against overflow, not the setting's own
+        beyond = f" (at most {high:g})" if high is not None else ""
+        return f"a number {'>' if low_open else '>='} {low:g}{beyond}"
     if low is None:
         return f"a number <= {high:g}"
     return f"{low:g} {'<' if low_open else '<='} x <= {high:g}"
 
 
-_TIME = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*T\s*$")
+_TIME = re.compile(r"\s*([0-9]{0,20}\.?[0-9]{1,20}(?:[eE][-+]?[0-9]{1,4})?)\s*T\s*")
+#: The longest time [s] any setting may name before the step-count rules apply: about 30 years.
+MAX_SECONDS = 1e9
 
 
 def _time(check: _Checker, value: Any, path: str, period: float, low: float = 0.0) -> float:
-    """Seconds, or ``"kT"`` (k periods)."""
+    """Seconds, or ``"kT"`` (k periods), finite and in [low, MAX_SECONDS]."""
     if isinstance(value, str):
-        match = _TIME.match(value)
+        match = _TIME.fullmatch(value)
         if not match:
             check.fail(path, value, 'seconds (a number) or a multiple of the period, e.g. "4T"')
-            return 0.0
+            return low
         seconds = float(match.group(1)) * period
     else:
-        seconds = check.number(value, path, low=low)
-    if seconds < low:
-        check.fail(path, value, f"a time >= {low:g} s")
+        number = _finite(value)
+        if number is None:
+            check.fail(path, value, 'seconds (a finite number) or a multiple of the period "kT"')
+            return low
+        seconds = number
+    if not (math.isfinite(seconds) and low <= seconds <= MAX_SECONDS):
+        check.fail(path, value, f"a time in [{low:g}, {MAX_SECONDS:g}] s")
+        return low
     return seconds
 
 
-def _distribution(check: _Checker, value: Any, path: str, low_bound=None) -> Distribution:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return Distribution("fixed", check.number(value, path, low=low_bound))
+def _distribution(
+    check: _Checker, value: Any, path: str, low_bound: float, high_bound: float
+) -> Distribution:
+    """A fixed number, uniform (low, high) or normal (mean, std) within [low_bound, high_bound]
+    (the normal's mean; its std at most the width of the range)."""
+    if not isinstance(value, dict):
+        return Distribution("fixed", check.number(value, path, low=low_bound, high=high_bound))
     spec = check.table(value, path, ("distribution", "low", "high", "mean", "std"))
     kind = check.text(spec.get("distribution"), f"{path}.distribution", DISTRIBUTIONS)
     if kind == "uniform":
-        low = check.number(spec.get("low"), f"{path}.low", low=low_bound)
-        high = check.number(spec.get("high"), f"{path}.high", low=low_bound)
+        low = check.number(spec.get("low"), f"{path}.low", low=low_bound, high=high_bound)
+        high = check.number(spec.get("high"), f"{path}.high", low=low_bound, high=high_bound)
         if low > high:
             check.fail(f"{path}.low", low, f"low <= high = {high:g}")
         return Distribution("uniform", low, high)
-    mean = check.number(spec.get("mean"), f"{path}.mean")
-    std = check.number(spec.get("std"), f"{path}.std", low=0.0)
+    mean = check.number(spec.get("mean"), f"{path}.mean", low=low_bound, high=high_bound)
+    std = check.number(spec.get("std"), f"{path}.std", low=0.0, high=high_bound - low_bound)
     return Distribution("normal", mean, std)
 
 
 def _vector_distribution(check: _Checker, spec: dict, path: str, n: int):
-    """initial_state: uniform low/high (lists of n or numbers), normal mean/std, or value."""
+    """initial_state: uniform low/high (lists of n or numbers), normal mean/std, or value; every
+    component within +-MAX_STATE."""
     kind = spec.get("distribution", "fixed" if "value" in spec else None)
     if kind == "fixed":
         values = _components(check, spec.get("value"), f"{path}.value", n)
@@ -249,17 +452,19 @@ def _vector_distribution(check: _Checker, spec: dict, path: str, n: int):
 
 
 def _components(check: _Checker, value: Any, path: str, n: int) -> list[float]:
+    """A list of n numbers, or one number for every component, each within +-MAX_STATE."""
+    bound = {"low": -MAX_STATE, "high": MAX_STATE}
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return [check.number(value, path)] * n
+        return [check.number(value, path, **bound)] * n
     if not isinstance(value, list) or len(value) != n:
         check.fail(path, value, f"a list of {n} numbers (one per plant state) or one number")
         return [0.0] * n
-    return [check.number(v, f"{path}[{i}]") for i, v in enumerate(value)]
+    return [check.number(v, f"{path}[{i}]", **bound) for i, v in enumerate(value)]
 
 
 def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) -> Cell | None:
-    from fomc.closed_loop import adjusted_step
-    from fomc.controllers import controller_class, controller_names
+    from fomc.grid import adjusted_step
+    from fomc.orbits.search import parse_orbit_rule
     from fomc.plants import get_plant, plant_names
     from fomc.plants.base import named_values
 
@@ -268,7 +473,7 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
                                          "harmonics", "orbit_rule"), required=("system",),
     )  # fmt: skip
     system = check.text(plant_spec.get("system"), "plant.system", plant_names())
-    if check.errors and any(e.field == "plant.system" for e in check.errors):
+    if check.failed("plant.system") or check.failed("plant"):
         return None
     plant = get_plant(system)
     scenario_name = check.text(
@@ -288,22 +493,43 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
             )  # fmt: skip
         except FomcInputError as error:
             check.errors.append(error)
+    for name, value in zip(plant.constant_names, constants, strict=True):
+        if abs(value) > MAX_STATE:
+            check.fail(f"plant.constants.{name}", value, f"a number of magnitude <= {MAX_STATE:g}")
+            constants = scenario.constants
     if plant.forcing_constant is not None:
         forcing = constants[plant.constant_names.index(plant.forcing_constant)]
-        if forcing == 0.0:
-            check.fail(f"plant.constants.{plant.forcing_constant}", forcing, "a nonzero frequency")
+        low, high = FORCING_RANGE
+        if not low <= forcing <= high:
+            check.fail(
+                f"plant.constants.{plant.forcing_constant}", forcing,
+                f"a forcing angular frequency in [{low:g}, {high:g}] rad/s",
+            )  # fmt: skip
             constants = scenario.constants
     # the scenario's T, following the forcing when the constants move it (T stays k forcing periods)
     period = scenario.period
-    if plant.forcing_period(scenario.constants) is not None:
-        period *= plant.forcing_period(constants) / plant.forcing_period(scenario.constants)
+    forcing_period = plant.forcing_period(constants)
+    if forcing_period is not None:
+        period *= forcing_period / plant.forcing_period(scenario.constants)
     period = check.number(
-        plant_spec.get("period", period), "plant.period", low=0.0, low_open=True, default=period
-    )
+        plant_spec.get("period", period), "plant.period", low=0.0, low_open=True, high=MAX_SECONDS,
+        default=period,
+    )  # fmt: skip
+    if forcing_period is not None and not check.failed("plant.period"):
+        multiple = period / forcing_period
+        k = round(multiple)
+        if not (1 <= k <= MAX_FORCING_PERIODS and abs(multiple - k) <= 1e-3 * k):
+            check.fail(
+                "plant.period", plant_spec.get("period", period),
+                f"k forcing periods 2 pi / {plant.forcing_constant} = {forcing_period:.6g} s "
+                f"with k = 1 .. {MAX_FORCING_PERIODS} (a forced system's periodic orbits)",
+            )  # fmt: skip
     harmonics = check.integer(plant_spec.get("harmonics", 32), "plant.harmonics", 4, 64, 32)
     orbit_rule = plant_spec.get("orbit_rule", "shadowed")
-    if not isinstance(orbit_rule, str):
-        check.fail("plant.orbit_rule", orbit_rule, "shadowed, largest, smallest or index:K")
+    try:
+        parse_orbit_rule(orbit_rule, "plant.orbit_rule")
+    except FomcInputError as error:
+        check.errors.append(error)
 
     time_spec = check.table(
         data.get("time", {}), "time", ("dt", "t_end", "control_on"), required=("t_end",)
@@ -313,63 +539,43 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         high=period, default=min(0.005, period),
     )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)
-    t_end = _time(check, time_spec.get("t_end", 0.0), "time.t_end", period, low=dt)
-    control_on = _time(
-        check, time_spec.get("control_on", f"{plant.paper.get('t_on_periods', 4)}T"),
-        "time.control_on", period,
-    )  # fmt: skip
-    if t_end <= control_on:
-        check.fail("time.t_end", time_spec.get("t_end"), f"a time > control_on = {control_on:g} s")
-    if t_end / dt > 2**31 - 3:
-        check.fail("time.t_end", time_spec.get("t_end"), "fewer than 2^31 steps of dt")
+    t_end = dt
+    if "t_end" in time_spec:
+        t_end = _time(check, time_spec["t_end"], "time.t_end", period, low=dt)
+    if not check.failed("time.t_end") and t_end / dt > MAX_STEPS:
+        check.fail(
+            "time.t_end", time_spec.get("t_end"),
+            f"at most {MAX_STEPS:.0e} steps of dt = {dt:.6g} s (t_end <= {MAX_STEPS * dt:.6g} s)",
+        )  # fmt: skip
+    control_on_given = time_spec.get("control_on", f"{plant.paper.get('t_on_periods', 4)}T")
+    control_on = _time(check, control_on_given, "time.control_on", period)
+    times_fit = not (check.failed("time.t_end") or check.failed("time.control_on"))
+    if times_fit and t_end <= control_on:
+        check.fail(
+            "time.t_end", time_spec.get("t_end"),
+            f"a time > control_on (time.control_on = {shown(control_on_given)} = {control_on:g} s)",
+        )  # fmt: skip
+        times_fit = False
 
-    uncertainty = _uncertainty(check, data.get("uncertainty", {}), plant)
+    uncertainty = _uncertainty(check, data.get("uncertainty", {}), plant, dt)
 
     controllers = {}
     specs = check.table(
-        data.get("controllers", {}), "controllers", list(data.get("controllers", {}))
+        data.get("controllers", {}), "controllers", list(_keys(data.get("controllers", {})))
     )
-    if not specs:
+    if not specs and not check.failed("controllers"):
         check.fail("controllers", specs, "at least one [controllers.NAME] table")
+    if len(specs) > MAX_CONTROLLERS:
+        check.fail("controllers", f"{len(specs)} controllers", f"at most {MAX_CONTROLLERS}")
+        specs = {}
     for name, spec in specs.items():
         path = f"controllers.{name}"
-        if not isinstance(spec, dict):
-            check.fail(path, spec, "a table with kind = " + " or ".join(controller_names()))
+        if not (isinstance(name, str) and len(name) <= 64 and _NAME.fullmatch(name)):
+            check.fail(path, name, "a name of letters, digits, '_', '-', '.' (at most 64)")
             continue
-        kind = check.text(spec.get("kind"), f"{path}.kind", controller_names())
-        cls = controller_class(kind)
-        options = {k: v for k, v in spec.items() if k != "kind"}
-        if "t_on" in options:
-            check.fail(f"{path}.t_on", options["t_on"], "nothing here: set time.control_on")
-            options.pop("t_on")
-        if isinstance(options.get("switching"), dict):  # switching = { kind = "sat", delta = 0.01 }
-            switching = options.pop("switching")
-            options["switching"] = switching.get("kind")
-            if "delta" in switching:
-                options["delta"] = switching["delta"]
-        if options.get("gains") == "auto":
-            options["gains"] = None
-        known = {f.name for f in fields(cls)} - {"t_on"}
-        clean = {}
-        for key, value in options.items():
-            if key not in known:
-                check.fail(f"{path}.{key}", value, f"a field among {', '.join(sorted(known))}")
-                continue
-            clean[key] = tuple(value) if isinstance(value, list) else value
-        try:
-            settings = cls(t_on=control_on, **clean)
-            settings.check(plant, alpha)
-        except FomcInputError as error:
-            check.errors.append(
-                FomcInputError(
-                    f"{path}.{error.field.split('.', 1)[-1]}", error.given, error.allowed
-                )
-            )
-            continue
-        except (TypeError, ValueError) as error:
-            check.fail(path, clean, f"valid settings ({error})")
-            continue
-        controllers[name] = settings
+        settings = _controller(check, spec, path, plant, alpha, control_on)
+        if settings is not None:
+            controllers[name] = settings
 
     metric_spec = check.table(
         data.get("metrics", {}), "metrics", ("tolerance", "steady_window", "reference")
@@ -377,14 +583,12 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
     reference = check.text(metric_spec.get("reference", "nominal"), "metrics.reference",
                            ("nominal", "own"))  # fmt: skip
     tolerance = check.number(metric_spec.get("tolerance", 0.05), "metrics.tolerance", low=0.0,
-                             low_open=True, default=0.05)  # fmt: skip
-    steady = _time(check, metric_spec.get("steady_window", "3T"), "metrics.steady_window", period)
+                             low_open=True, high=MAX_STATE, default=0.05)  # fmt: skip
+    steady_given = metric_spec.get("steady_window", "3T")
+    steady = _time(check, steady_given, "metrics.steady_window", period, low=dt)
     steady_steps = max(1, round(steady / dt))
-    if steady > t_end - control_on - period + 1e-9:
-        check.fail(
-            "metrics.steady_window", metric_spec.get("steady_window", "3T"),
-            f"at most t_end - control_on - T = {t_end - control_on - period:g} s",
-        )  # fmt: skip
+    if times_fit and not check.failed("metrics.steady_window"):
+        _check_window(check, t_end, control_on, period, steady, steady_given, control_on_given)
     if check.errors:
         return None
     return Cell(
@@ -396,7 +600,71 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
     )  # fmt: skip
 
 
-def _uncertainty(check: _Checker, data: Any, plant) -> Uncertainty:
+def _check_window(check, t_end, control_on, period, steady, steady_given, control_on_given):
+    """The steady window must fit after the switch-on and one period: control_on + T + window
+    <= t_end. The field named is the one whose change fixes it: the window when it does not fit
+    even with the controller on from t = 0, else the switch-on (and the window's limit with
+    it)."""
+    slack = 1e-9 * max(1.0, t_end)
+    room = t_end - control_on - period  # the longest window after switch-on and one period
+    if steady <= room + slack:
+        return
+    if steady + period > t_end + slack:
+        check.fail(
+            "metrics.steady_window", steady_given,
+            f"at most t_end - time.control_on - T = {max(room, 0.0):g} s",
+        )  # fmt: skip
+        return
+    also = f", or metrics.steady_window <= {room:g} s" if room > 0 else ""
+    check.fail(
+        "time.control_on", control_on_given,
+        f"at most t_end - T - metrics.steady_window = {t_end - period - steady:g} s (the steady "
+        f"window {shown(steady_given)} must fit after switch-on and one period){also}",
+    )  # fmt: skip
+
+
+def _controller(check: _Checker, spec: Any, path: str, plant, alpha: float, control_on: float):
+    """One ``[controllers.NAME]`` table -> its validated settings, or None (mistakes recorded)."""
+    from fomc.controllers import controller_class, controller_names
+
+    if not isinstance(spec, dict):
+        check.fail(path, spec, "a table with kind = " + " or ".join(controller_names()))
+        return None
+    kind = check.text(spec.get("kind"), f"{path}.kind", controller_names())
+    cls = controller_class(kind)
+    options = {k: v for k, v in spec.items() if k != "kind"}
+    if "t_on" in options:
+        check.fail(f"{path}.t_on", options["t_on"], "nothing here: set time.control_on")
+        options.pop("t_on")
+    if isinstance(options.get("switching"), dict):  # switching = { kind = "sat", delta = 0.01 }
+        switching = check.table(options.pop("switching"), f"{path}.switching", ("kind", "delta"))
+        options["switching"] = switching.get("kind")
+        if "delta" in switching:
+            options["delta"] = switching["delta"]
+    if isinstance(options.get("gains"), str) and options["gains"] == "auto":
+        options["gains"] = None
+    known = {f.name for f in fields(cls)} - {"t_on"}
+    clean = {}
+    for key, value in options.items():
+        if key not in known:
+            check.fail(f"{path}.{key}", value, f"a field among {', '.join(sorted(known))}")
+            continue
+        clean[key] = tuple(value) if isinstance(value, list) else value
+    try:
+        settings = cls(t_on=control_on, **clean)
+        settings.check(plant, alpha)
+    except FomcInputError as error:
+        check.errors.append(
+            FomcInputError(f"{path}.{error.field.split('.', 1)[-1]}", error.given, error.allowed)
+        )
+        return None
+    except (TypeError, ValueError, OverflowError) as error:  # a check that missed a type: say so
+        check.fail(path, kind, f"valid settings ({shown(str(error))})")
+        return None
+    return settings
+
+
+def _uncertainty(check: _Checker, data: Any, plant, dt: float) -> Uncertainty:
     spec = check.table(data, "uncertainty", ("theta", "initial_state", "disturbance"))
     theta = check.table(spec.get("theta", {}), "uncertainty.theta", ("distribution", "relative"))
     theta_kind = check.text(
@@ -422,15 +690,25 @@ def _uncertainty(check: _Checker, data: Any, plant) -> Uncertainty:
         disturbance.get("components", 0), "uncertainty.disturbance.components", 0, MAX_TONES, 0
     )
     path = "uncertainty.disturbance"
+    nyquist = math.pi / dt  # a faster tone is aliased on the step grid: it is not what was asked
     return Uncertainty(
         theta_kind=theta_kind,
         theta_relative=relative,
         initial_state=initial_state,
-        bias=_distribution(check, disturbance.get("bias", 0.0), f"{path}.bias"),
+        bias=_distribution(
+            check, disturbance.get("bias", 0.0), f"{path}.bias", -MAX_STATE, MAX_STATE
+        ),
         components=components,
-        amplitude=_distribution(check, disturbance.get("amplitude", 0.0), f"{path}.amplitude", 0.0),
-        frequency=_distribution(check, disturbance.get("frequency", 1.0), f"{path}.frequency", 0.0),
-        phase=_distribution(check, disturbance.get("phase", 0.0), f"{path}.phase"),
+        amplitude=_distribution(
+            check, disturbance.get("amplitude", 0.0), f"{path}.amplitude", 0.0, MAX_STATE
+        ),
+        frequency=_distribution(
+            check, disturbance.get("frequency", 1.0), f"{path}.frequency", 0.0, nyquist
+        ),
+        # an angle: one turn either way holds every phase
+        phase=_distribution(
+            check, disturbance.get("phase", 0.0), f"{path}.phase", -2 * math.pi, 2 * math.pi
+        ),
     )
 
 
@@ -447,24 +725,79 @@ def _get(data: dict, path: str):
     return node
 
 
-def _set(data: dict, path: str, value: Any) -> None:
-    parts = path.split(".")
-    node = data
-    for part in parts[:-1]:
-        node = node[part]
-    node[parts[-1]] = value
+def _with_values(data: dict, values: dict[str, Any]) -> dict:
+    """``data`` with the dotted ``path = value`` pairs set, copying only the tables on each path
+    (the rest is shared: validation never changes what it reads)."""
+    out = dict(data)
+    for path, value in values.items():
+        parts = path.split(".")
+        node = out
+        for part in parts[:-1]:
+            node[part] = dict(node[part])
+            node = node[part]
+        node[parts[-1]] = value
+    return out
+
+
+def _shape_errors(data: Any) -> list[FomcInputError]:
+    """Nesting deeper than MAX_DEPTH or more than MAX_VALUES values, found without recursion (a
+    recursive walk, a deep copy or a repr of 10^4 nested tables would exhaust Python's stack)."""
+    errors = []
+    count = 0
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        value, path, depth = stack.pop()
+        if isinstance(value, dict):
+            items = [(f"{path}.{key}" if path else str(key), item) for key, item in value.items()]
+        elif isinstance(value, list):
+            items = [(f"{path}[{i}]", item) for i, item in enumerate(value)]
+        else:
+            continue
+        if depth >= MAX_DEPTH:
+            errors.append(
+                FomcInputError(
+                    path or "study file",
+                    f"a {type(value).__name__} {depth} levels deep",
+                    f"tables and lists nested at most {MAX_DEPTH} levels deep",
+                )  # fmt: skip
+            )
+            continue
+        count += len(items)
+        if count > MAX_VALUES:
+            return [
+                FomcInputError(
+                    "study file",
+                    f"more than {MAX_VALUES} values",
+                    f"at most {MAX_VALUES} values (a study holds a few dozen)",
+                )  # fmt: skip
+            ]
+        stack.extend((item, item_path, depth + 1) for item_path, item in items)
+        if len(errors) >= MAX_ERRORS:
+            break
+    return errors
 
 
 def study_from_mapping(data: Any) -> Study:
     """Validate a parsed study file; raise :class:`StudyErrors` with every mistake found."""
+    shape = _shape_errors(data)
+    if shape:  # nothing below may walk such a value
+        raise StudyErrors(shape)
     check = _Checker()
     data = check.table(data, "study file", TOP_LEVEL, required=("study", "plant", "controllers"))
     head = check.table(
         data.get("study", {}), "study", ("name", "seed", "trajectories", "description")
     )  # fmt: skip
     name = head.get("name", "study")
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-        check.fail("study.name", name, "letters, digits, '_', '-' and '.' (it names the folder)")
+    if not (isinstance(name, str) and len(name) <= MAX_NAME and _NAME.fullmatch(name)):
+        check.fail(
+            "study.name", name,
+            f"letters, digits, '_', '-' and '.', not starting with '.' or '-', at most "
+            f"{MAX_NAME} characters (it names the folder)",
+        )  # fmt: skip
+    description = head.get("description", "")
+    if not (isinstance(description, str) and len(description) <= MAX_DESCRIPTION):
+        check.fail("study.description", description, f"text of at most {MAX_DESCRIPTION} chars")
+        description = ""
     seed = check.integer(head.get("seed", 0), "study.seed", 0, 2**63 - 1, 0)
     trajectories = check.integer(
         head.get("trajectories", 100), "study.trajectories", 1, MAX_TRAJECTORIES, 1
@@ -479,7 +812,7 @@ def study_from_mapping(data: Any) -> Study:
         memory_strategy(memory)
     except FomcInputError as error:
         check.errors.append(FomcInputError(f"engine.{error.field}", error.given, error.allowed))
-    except TypeError:
+    except (TypeError, ValueError):
         check.fail("engine.memory", memory, '"full" or { kind = "compressed", tolerance = 1e-10 }')
     chunk = check.integer(engine.get("chunk", 1024), "engine.chunk", 1, 1_000_000, 1024)
     samples = check.integer(engine.get("samples", 3), "engine.samples", 0, 100, 3)
@@ -487,53 +820,169 @@ def study_from_mapping(data: Any) -> Study:
         engine.get("sample_every", 10), "engine.sample_every", 1, 10_000, 10
     )
     keep = engine.get("keep", [])
-    if not isinstance(keep, list):
-        check.fail("engine.keep", keep, "a list of trajectory indices")
+    if not isinstance(keep, list) or len(keep) > 1000:
+        check.fail("engine.keep", keep, "a list of at most 1000 trajectory indices")
         keep = []
     keep = tuple(
         check.integer(index, f"engine.keep[{i}]", 0, trajectories - 1, 0)
         for i, index in enumerate(keep)
     )
 
+    axes = _sweep_axes(check, data)
+    cells, cell_errors = [], []
+    shared = {k: v for k, v in data.items() if k != "sweep"}
+    combinations = itertools.product(*(values for _, values in axes))
+    if check.failed("sweep"):  # too many cells to look at: the sweep's own mistake is enough
+        combinations = iter(())
+    for index, combination in enumerate(combinations):
+        coordinates = {path: value for (path, _), value in zip(axes, combination, strict=True)}
+        cell_check = _Checker()
+        cell = _resolve_cell(cell_check, _with_values(shared, coordinates), index, coordinates)
+        cell_errors.append((coordinates, _unique(cell_check.errors)))
+        if cell is not None:
+            cells.append(cell)
+    errors = _unique(check.errors) + _merge_cell_errors(cell_errors)
+    if not errors:
+        errors = _size_errors(cells, trajectories, chunk, memory)
+    if errors:
+        raise StudyErrors(errors)
+    return Study(
+        name=name, seed=seed, trajectories=trajectories, cells=tuple(cells), memory=memory,
+        chunk=chunk, samples=min(samples, trajectories), sample_every=sample_every, keep=keep,
+        source=data, description=description,
+    )  # fmt: skip
+
+
+#: Rows (trajectory x controller, all cells) a study's table may have: ~200 bytes each, so 20 GB.
+MAX_ROWS = 100_000_000
+#: What one chunk's full memory may take: every past right-hand side of every state (8 bytes).
+MAX_CHUNK_BYTES = 16 * 2**30
+
+
+def _size_errors(cells, trajectories: int, chunk: int, memory) -> list[FomcInputError]:
+    """Sizes the run could not hold: the table's rows, and a chunk's full memory."""
+    from fomc.controllers import controller_class
+    from fomc.grid import step_count
+    from fomc.plants import get_plant
+
+    errors = []
+    rows = trajectories * sum(len(cell.controllers) for cell in cells)
+    if rows > MAX_ROWS:
+        errors.append(
+            FomcInputError(
+                "study.trajectories",
+                trajectories,
+                f"at most {MAX_ROWS:.0e} table rows in all (trajectories x controllers x cells "
+                f"= {rows:.3g})",
+            )  # fmt: skip
+        )
+    kind = memory.get("kind") if isinstance(memory, dict) else memory
+    if kind == "full":
+        worst = 0
+        for cell in cells:
+            plant = get_plant(cell.system)
+            states = plant.n + max(
+                len(controller_class(c.name).state_names(plant)) for c in cell.controllers.values()
+            )
+            worst = max(worst, 8 * states * (step_count(cell.t_end, cell.dt) + 1))
+        batch = min(chunk, trajectories)
+        if worst * batch > MAX_CHUNK_BYTES:
+            errors.append(
+                FomcInputError(
+                    "engine.chunk",
+                    chunk,
+                    f"a chunk whose full memory fits in {MAX_CHUNK_BYTES // 2**30} GiB: at most "
+                    f"{max(1, MAX_CHUNK_BYTES // worst)} trajectories at {worst / 2**20:.4g} MiB "
+                    "each (or engine.memory = compressed)",
+                )  # fmt: skip
+            )
+    return errors
+
+
+def _sweep_axes(check: _Checker, data: dict) -> list[tuple[str, list]]:
+    """The ``[sweep]`` table as (dotted path, distinct scalar values) axes, checked: paths to a
+    per-cell scalar setting, at most MAX_CELLS cells in all."""
     sweep = check.table(data.get("sweep", {}), "sweep", _keys(data.get("sweep", {})))
     axes = []
     for path, values in sweep.items():
+        where = f"sweep.{path}"
+        if not isinstance(path, str):
+            check.fail(where, values, "a dotted path to a setting of this study")
+            continue
+        top = path.split(".", 1)[0]
+        if top in STUDY_WIDE:
+            check.fail(
+                where, values, f"a per-cell setting: [{top}] applies to every cell "
+                "(study.*, engine.* and sweep cannot vary per cell)",
+            )  # fmt: skip
+            continue
         try:
             current = _get(data, path)
         except KeyError:
             current = None
-            if not _settable(data, path):
-                check.fail(f"sweep.{path}", values, "a dotted path to a setting of this study")
+            if top not in TOP_LEVEL or not _settable(data, path):
+                check.fail(where, values, "a dotted path to a setting of this study")
                 continue
         if isinstance(current, (dict, list)):
-            check.fail(f"sweep.{path}", values, "a path to a scalar setting, not a table or list")
+            check.fail(where, values, "a path to a scalar setting, not a table or list")
             continue
         if not isinstance(values, list) or not values:
-            check.fail(f"sweep.{path}", values, "a non-empty list of values")
+            check.fail(where, values, "a non-empty list of values")
+            continue
+        if len(values) > MAX_CELLS:
+            check.fail(where, f"{len(values)} values", f"at most {MAX_CELLS} sweep cells in all")
+            continue
+        bad = [i for i, v in enumerate(values) if not isinstance(v, _SCALAR)]
+        if bad:
+            check.fail(
+                f"{where}[{bad[0]}]", values[bad[0]],
+                "a number, string or boolean (one value of a scalar setting per cell)"
+                + (f"; {len(bad)} such values" if len(bad) > 1 else ""),
+            )  # fmt: skip
+            continue
+        seen: dict[tuple, int] = {}
+        repeated = None
+        for i, v in enumerate(values):
+            key = (type(v) is bool, type(v) is str, v)
+            if key in seen:
+                repeated = (i, v, seen[key])
+                break
+            seen[key] = i
+        if repeated is not None:
+            i, v, first = repeated
+            check.fail(f"{where}[{i}]", v, f"distinct values (the same as [{first}]: one cell)")
             continue
         axes.append((path, values))
+    cells = math.prod(len(values) for _, values in axes)
+    if cells > MAX_CELLS:
+        sizes = " x ".join(str(len(values)) for _, values in axes)
+        check.fail("sweep", f"{cells} cells ({sizes})", f"at most {MAX_CELLS} sweep cells")
+    return axes
 
-    cells = []
-    for index, combination in enumerate(itertools.product(*(values for _, values in axes))):
-        cell_data = copy.deepcopy({k: v for k, v in data.items() if k != "sweep"})
-        coordinates = {}
-        for (path, _), value in zip(axes, combination, strict=True):
-            _set(cell_data, path, value)
-            coordinates[path] = value
-        cell_check = _Checker()
-        cell = _resolve_cell(cell_check, cell_data, index, coordinates)
-        for error in cell_check.errors:
-            where = f" (sweep cell {coordinates})" if coordinates else ""
-            check.errors.append(FomcInputError(error.field, error.given, error.allowed + where))
-        if cell is not None:
-            cells.append(cell)
-    if check.errors:
-        raise StudyErrors(_unique(check.errors))
-    return Study(
-        name=name, seed=seed, trajectories=trajectories, cells=tuple(cells), memory=memory,
-        chunk=chunk, samples=min(samples, trajectories), sample_every=sample_every, keep=keep,
-        source=data,
-    )  # fmt: skip
+
+def _merge_cell_errors(cell_errors: list[tuple[dict, list[FomcInputError]]]):
+    """One error per field across the sweep cells: the first cell's, with the number of cells
+    that have it (no suffix for a mistake every cell makes: it is the study's, not the sweep's)."""
+    total = len(cell_errors)
+    first: dict[str, tuple[FomcInputError, dict]] = {}
+    counts: dict[str, int] = {}
+    for coordinates, errors in cell_errors:
+        for error in errors:
+            if error.field not in first:
+                first[error.field] = (error, coordinates)
+            counts[error.field] = counts.get(error.field, 0) + 1
+    out = []
+    for path, (error, coordinates) in first.items():
+        count = counts[path]
+        if count == total or not coordinates:
+            out.append(error)
+            continue
+        cell = ", ".join(f"{k} = {shown(v, 30)}" for k, v in coordinates.items())
+        where = (
+            f"sweep cell {cell}" if count == 1 else f"{count} of {total} sweep cells, e.g. {cell}"
+        )
+        out.append(FomcInputError(error.field, error.given, f"{error.allowed} (in {where})"))
+    return out
 
 
 def _settable(data: dict, path: str) -> bool:
@@ -555,16 +1004,52 @@ def _unique(errors: list[FomcInputError]) -> list[FomcInputError]:
 
 
 def load_study(path: str | Path) -> Study:
-    """Read and validate a study file."""
+    """Read and validate a study file (UTF-8 TOML of at most MAX_FILE_BYTES); every problem,
+    the file's own included, is a :class:`FomcInputError` naming it."""
     path = Path(path)
+    where = str(path)
     try:
-        text = path.read_text()
+        info = path.stat()
+    except (OSError, ValueError) as error:  # ValueError: a NUL in the name
+        reason = getattr(error, "strerror", None) or str(error)
+        raise FomcInputError("study file", where, f"a readable file ({reason})") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise FomcInputError("study file", where, "a file (this is a folder)")
+    if not stat.S_ISREG(info.st_mode):
+        raise FomcInputError("study file", where, "a regular file (not a pipe or a device)")
+    if info.st_size > MAX_FILE_BYTES:
+        raise FomcInputError(
+            "study file",
+            where,
+            f"at most {MAX_FILE_BYTES // 1024} kB (it has {info.st_size} bytes)",
+        )
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read(MAX_FILE_BYTES + 1)
     except OSError as error:
         raise FomcInputError(
-            "study file", str(path), f"a readable file ({error.strerror})"
+            "study file", where, f"a readable file ({error.strerror or error})"
+        ) from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise FomcInputError("study file", where, f"at most {MAX_FILE_BYTES // 1024} kB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise FomcInputError(
+            "study file", where, f"UTF-8 text (byte {error.start} is not: is this a study file?)"
         ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
-        raise FomcInputError("study file", str(path), f"valid TOML ({error})") from None
+        raise FomcInputError(
+            "study file", where, f"valid TOML ({shown(str(error), 160)})"
+        ) from None
+    except RecursionError:
+        raise FomcInputError(
+            "study file", where, f"TOML whose tables and lists nest at most {MAX_DEPTH} levels deep"
+        ) from None
+    except (ValueError, OverflowError, MemoryError) as error:  # e.g. an integer of 5000 digits
+        raise FomcInputError(
+            "study file", where, f"valid TOML ({shown(str(error), 160)})"
+        ) from None
     return study_from_mapping(data)

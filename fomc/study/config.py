@@ -363,21 +363,22 @@ class _Checker:
 
 
 def _finite(value: Any) -> float | None:
-    """``value`` as a finite float, or None: not a number (booleans are not), NaN, infinite, or
-    an integer beyond the float range."""
+    """``value`` as a finite float (-0.0 as 0.0), or None: not a number (booleans are not), NaN,
+    infinite, or an integer beyond the float range."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return None
     try:
         number = float(value)
     except OverflowError:
         return None
-    return number if math.isfinite(number) else None
+    # + 0.0 turns -0.0 into 0.0: NumPy refuses uniform(0.0, -0.0), and the digest is of values
+    return number + 0.0 if math.isfinite(number) else None
 
 
 def _range_text(low, high, low_open) -> str:
     if low is None and high is None:
         return ""
-    if high is None or high >= MAX_STATE:  # a bound against overflow, not the setting's own
+    if high is None or (high >= MAX_STATE and low > -MAX_STATE):  # high: against overflow only
         beyond = f" (at most {high:g})" if high is not None else ""
         return f"a number {'>' if low_open else '>='} {low:g}{beyond}"
     if low is None:
@@ -636,7 +637,10 @@ def _controller(check: _Checker, spec: Any, path: str, plant, alpha: float, cont
     if "t_on" in options:
         check.fail(f"{path}.t_on", options["t_on"], "nothing here: set time.control_on")
         options.pop("t_on")
-    if isinstance(options.get("switching"), dict):  # switching = { kind = "sat", delta = 0.01 }
+    # where a setting was written: switching = { kind = "sat", delta = 0.01 } holds two
+    written = {"switching": "switching", "delta": "delta"}
+    if isinstance(options.get("switching"), dict):
+        written = {"switching": "switching.kind", "delta": "switching.delta"}
         switching = check.table(options.pop("switching"), f"{path}.switching", ("kind", "delta"))
         options["switching"] = switching.get("kind")
         if "delta" in switching:
@@ -654,8 +658,9 @@ def _controller(check: _Checker, spec: Any, path: str, plant, alpha: float, cont
         settings = cls(t_on=control_on, **clean)
         settings.check(plant, alpha)
     except FomcInputError as error:
+        key = error.field.split(".", 1)[-1]
         check.errors.append(
-            FomcInputError(f"{path}.{error.field.split('.', 1)[-1]}", error.given, error.allowed)
+            FomcInputError(f"{path}.{written.get(key, key)}", error.given, error.allowed)
         )
         return None
     except (TypeError, ValueError, OverflowError) as error:  # a check that missed a type: say so
@@ -823,9 +828,9 @@ def study_from_mapping(data: Any) -> Study:
     if not isinstance(keep, list) or len(keep) > 1000:
         check.fail("engine.keep", keep, "a list of at most 1000 trajectory indices")
         keep = []
+    last = None if check.failed("study.trajectories") else trajectories - 1  # no second mistake
     keep = tuple(
-        check.integer(index, f"engine.keep[{i}]", 0, trajectories - 1, 0)
-        for i, index in enumerate(keep)
+        check.integer(index, f"engine.keep[{i}]", 0, last, 0) for i, index in enumerate(keep)
     )
 
     axes = _sweep_axes(check, data)

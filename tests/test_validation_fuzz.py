@@ -117,7 +117,7 @@ def test_malformed_mappings_are_refused_with_field_lines():
         ({("controllers", "adaptive", "mu"): 1e300}, "controllers.adaptive.mu"),
         ({("controllers", "adaptive", "eta"): [10**400, 1]}, "controllers.adaptive.eta"),
         ({("controllers", "adaptive", "switching"): {"kind": ["sat"]}},
-         "controllers.adaptive.switching"),
+         "controllers.adaptive.switching.kind"),
         ({("controllers", "adaptive", "remark3"): "yes"}, "controllers.adaptive.remark3"),
         ({("controllers", "adaptive", "gamma"): {"a": 1}}, "controllers.adaptive.gamma"),
         ({("controllers", "pyragas", "gains"): "strong"}, "controllers.pyragas.gains"),

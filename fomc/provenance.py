@@ -54,11 +54,13 @@ def plant_code_digest(plant) -> str:
 def controller_modules(controller_class) -> list[str]:
     """The modules of ``controller_class`` and of its bases (the base class holds shared
     behaviour such as the switch-on gate's settings)."""
+    from fomc.controllers.base import Controller
+
     return sorted(
         {
             base.__module__
             for base in inspect.getmro(controller_class)
-            if base.__module__.startswith("fomc.")
+            if isinstance(base, type) and issubclass(base, Controller)
         }
     )
 

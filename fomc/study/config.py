@@ -26,6 +26,8 @@ Taichi, but compiles and runs nothing).
 
 from __future__ import annotations
 
+import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -266,7 +268,12 @@ class Study:
 
     def code_digests(self) -> dict[str, dict[str, str]]:
         """Hashes of the source of the plant and controller modules the study runs
-        (:mod:`fomc.provenance`): ``{"plants": {system: hash}, "controllers": {kind: hash}}``."""
+        (:mod:`fomc.provenance`): ``{"plants": {system: hash}, "controllers": {kind: hash}}``,
+        read once (the first call) so that a file edited during a run does not change them."""
+        return copy.deepcopy(self._code)
+
+    @functools.cached_property
+    def _code(self) -> dict[str, dict[str, str]]:
         from fomc.controllers import controller_class
         from fomc.plants import get_plant
         from fomc.provenance import controller_code_digest, plant_code_digest
@@ -278,13 +285,14 @@ class Study:
             "controllers": {k: controller_code_digest(controller_class(k)) for k in sorted(kinds)},
         }
 
-    @property
+    @functools.cached_property
     def digest(self) -> str:
         """A hash of what the results depend on: the resolved study (:meth:`resolved`, without
         the free-text description), the fomc version and the code of the plants and controllers
         it runs (:meth:`code_digests`). Equivalent files (``"19T"`` or the same time in seconds,
         a default written out or left out) have the same digest; a new fomc version, an edited
-        plant or controller gives a new one (a resumed run must match it)."""
+        plant or controller gives a new one (a resumed run must match it). Computed once, on first
+        use."""
         import fomc
 
         resolved = self.resolved()

@@ -328,15 +328,20 @@ class _Checker:
         return any(e.field == path for e in self.errors)
 
     def table(self, data: Any, path: str, allowed_keys, required=()) -> dict:
+        """``data`` if it is a table (else {}), its unknown and missing keys recorded; ``path``
+        "" is the file's top level (its keys are tables: ``[study]``)."""
         if not isinstance(data, dict):
-            self.fail(path, data, "a table")
+            self.fail(path or "study file", data, "a table")
             return {}
         for key in data:
             if key not in allowed_keys:
-                self.fail(f"{path}.{key}", data[key], f"a key among {', '.join(allowed_keys)}")
+                where = f"{path}.{key}" if path else str(key)
+                self.fail(where, data[key], f"a key among {', '.join(allowed_keys)}")
         for key in required:
             if key not in data:
-                self.fail(f"{path}.{key}", "nothing", "a value (required)")
+                where = f"{path}.{key}" if path else str(key)
+                self.fail(where, "nothing", f"a [{key}] table (required)" if not path else
+                          "a value (required)")  # fmt: skip
         return data
 
     def number(self, value: Any, path: str, low=None, high=None, low_open=False, default=0.0):
@@ -387,11 +392,11 @@ def _range_text(low, high, low_open) -> str:
     if low is None and high is None:
         return ""
     if high is None or (high >= MAX_STATE and low > -MAX_STATE):  # high: against overflow only
-        beyond = f" (at most {high:g})" if high is not None else ""
-        return f"a number {'>' if low_open else '>='} {low:g}{beyond}"
+        beyond = f" (at most {high:.8g})" if high is not None else ""
+        return f"a number {'>' if low_open else '>='} {low:.8g}{beyond}"
     if low is None:
-        return f"a number <= {high:g}"
-    return f"{low:g} {'<' if low_open else '<='} x <= {high:g}"
+        return f"a number <= {high:.8g}"
+    return f"{low:.8g} {'<' if low_open else '<='} x <= {high:.8g}"
 
 
 _TIME = re.compile(r"\s*([0-9]{0,20}\.?[0-9]{1,20}(?:[eE][-+]?[0-9]{1,4})?)\s*T\s*")
@@ -477,6 +482,8 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
     from fomc.plants import get_plant, plant_names
     from fomc.plants.base import named_values
 
+    if "plant" not in data:  # said once, for the whole file
+        return None
     plant_spec = check.table(
         data.get("plant", {}), "plant", ("system", "scenario", "alpha", "constants", "period",
                                          "harmonics", "orbit_rule"), required=("system",),
@@ -796,7 +803,7 @@ def study_from_mapping(data: Any) -> Study:
     if shape:  # nothing below may walk such a value
         raise StudyErrors(shape)
     check = _Checker()
-    data = check.table(data, "study file", TOP_LEVEL, required=("study", "plant", "controllers"))
+    data = check.table(data, "", TOP_LEVEL, required=("study", "plant", "controllers"))
     head = check.table(
         data.get("study", {}), "study", ("name", "seed", "trajectories", "description")
     )  # fmt: skip
@@ -1051,6 +1058,7 @@ def load_study(path: str | Path) -> Study:
         raise FomcInputError(
             "study file", where, f"UTF-8 text (byte {error.start} is not: is this a study file?)"
         ) from None
+    text = text.removeprefix("\ufeff")  # a byte-order mark some editors write: not TOML's
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:

@@ -40,6 +40,8 @@ def _check_refusal(error: FomcInputError, label: str) -> None:
     for line in lines:
         assert LINE.match(line), (label, line[:300])
         assert len(line) <= MAX_LINE, (label, len(line), line[:300])
+        # the catch-all for a controller check that let a wrong type through: none may be left
+        assert "valid settings (" not in line, (label, line[:300])
     assert len(set(lines)) == len(lines), (label, "a line repeated")
 
 

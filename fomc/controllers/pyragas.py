@@ -30,7 +30,8 @@ class Pyragas(Controller):
 
     def check(self, plant, alpha: float | None = None) -> None:
         super().check(plant, alpha)
-        check_vector("pyragas.gains", self.resolved_gains(plant), plant.n, nonnegative=True)
+        gains = self.gains if self.gains is not None else self.resolved_gains(plant)
+        check_vector("pyragas.gains", gains, plant.n, nonnegative=True)
         check_flag("pyragas.divide_by_g", self.divide_by_g)
 
     def resolved_settings(self, plant) -> dict:

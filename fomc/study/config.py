@@ -41,6 +41,8 @@ from typing import Any
 
 from fomc.errors import FomcInputError, shown
 
+#: The layout version of :meth:`Study.resolved` (for manifests): raise it when a key changes.
+RESOLVED_FORMAT = 1
 TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", "engine", "sweep")
 #: Tables that apply to the whole study: a sweep cannot vary them per cell.
 STUDY_WIDE = ("study", "engine", "sweep")

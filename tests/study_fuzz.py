@@ -12,7 +12,7 @@ TOML by :func:`to_toml`). Kinds, each seeded so that a failure names a reproduci
 - unknown keys in every table, tables replaced by scalars, required keys removed;
 - sweeps: thousands of values, grids beyond the cell cap, list and table values, repeated values,
   study-wide paths, odd paths;
-- random mutations of a valid study (several at once).
+- random mutations of a valid study (several at once), of the Duffing and the Gyro plant.
 """
 
 from __future__ import annotations
@@ -215,6 +215,17 @@ def mapping_cases(seed: int = 0):
         for _ in range(generator.randint(1, 4)):
             data = _mutate(generator, data)
         yield f"mutation #{index}", data
+    gyro = with_value(BASE, ("plant",), {"system": "gyro", "harmonics": 16})
+    yield "gyro", gyro
+    for name in ("f_amp", "omega"):
+        for value in (0.0, -1.0, 1e300, 10**400, math.nan, "x", [1.0]):
+            yield f"gyro {name} = {value!r:.20}", with_value(gyro, ("plant", "constants", name),
+                                                             value)  # fmt: skip
+    for index in range(60):
+        data = copy.deepcopy(gyro)
+        for _ in range(generator.randint(1, 3)):
+            data = _mutate(generator, data)
+        yield f"gyro mutation #{index}", data
 
 
 def _sweep_cases():

@@ -53,7 +53,7 @@ MAX_TRAJECTORIES = 10_000_000
 MAX_CELLS = 1000
 #: The most lines one :class:`StudyErrors` prints; the rest are counted in a last line.
 MAX_ERRORS = 40
-#: A study file is a few kB; this bounds the parse time (tomllib reads ~1 MB/s) and memory.
+#: A study file is a few kB; this bounds the parse time (tomllib: ~0.15 s for 256 kB, measured).
 MAX_FILE_BYTES = 256 * 1024
 #: Tables and lists nest at most this deep (a study file needs 4: uncertainty.disturbance.bias.low).
 MAX_DEPTH = 8

@@ -249,3 +249,17 @@ def test_validation_starts_no_taichi_runtime():
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=120)  # fmt: skip
     assert done.returncode == 0 and "no runtime" in done.stdout, done.stderr[-2000:]
+
+
+def test_find_orbits_names_plant_orbit_rule_when_index_k_is_past_the_cached_orbits(
+    tmp_path, monkeypatch
+):
+    from fomc.plants import get_plant
+
+    cached = tmp_path / "search.json"
+    cached.write_text(json.dumps(_search(0).to_dict()))  # a search that found no orbit
+    monkeypatch.setattr(orbit_search, "_cache_path", lambda key: cached)
+    with pytest.raises(FomcInputError) as raised:
+        find_orbits(get_plant("duffing"), rule="index:3")
+    assert raised.value.field == "plant.orbit_rule" and "no period-T orbit" in raised.value.allowed
+    assert find_orbits(get_plant("duffing"), rule="shadowed").target_index is None

@@ -134,6 +134,11 @@ def test_malformed_mappings_are_refused_with_field_lines():
         ({("study", "name"): ".."}, "study.name"),
         ({("study", "name"): "a" * 5000}, "study.name"),
         ({("metrics", "tolerance"): 1e300}, "metrics.tolerance"),
+        ({("plant", "alpha"): 0.005}, "plant.alpha"),
+        ({("time", "dt"): 1e-6}, "time.dt"),
+        ({("time", "t_end"): 2e5}, "time.t_end"),
+        ({("engine", "sample_every"): 1, ("engine", "samples"): 100,
+          ("study", "trajectories"): 100, ("time", "t_end"): 5e4}, "engine.sample_every"),
         ({("engine", "memory"): "full", ("study", "trajectories"): 10_000,
           ("engine", "chunk"): 10_000, ("time", "t_end"): 1e5}, "engine.chunk"),
         ({("study", "trajectories"): 10_000_000, ("sweep",): {"plant.alpha": [

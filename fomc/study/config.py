@@ -59,9 +59,16 @@ MAX_FILE_BYTES = 256 * 1024
 MAX_DEPTH = 8
 #: Values (table entries and list items, all levels) a study may hold.
 MAX_VALUES = 20_000
-#: Steps of dt per trajectory: about a day of compute per trajectory at the engine's speed, and the
-#: largest history the compressed memory's weights are fitted for.
-MAX_STEPS = 100_000_000
+#: Steps of dt per trajectory: 400 times the paper's horizon. The compressed memory's weight fit
+#: checks every step of the horizon: ~1 s per 1e6 steps, measured (2 minutes at 1e8).
+MAX_STEPS = 10_000_000
+#: Steps per UPO period (T / dt): the orbit search keeps every step of 16 periods of open loop.
+MAX_STEPS_PER_PERIOD = 100_000
+#: The lowest order: as alpha -> 0 the Caputo derivative tends to x - x(0), no longer a dynamics;
+#: the compressed memory's fit fails below about 0.003 at tolerance 1e-13 (measured).
+MIN_ALPHA = 0.01
+#: Rows of the decimated time series (time points x series trajectories x controllers x cells).
+MAX_SERIES_ROWS = 10_000_000
 #: The engine's state bound (:func:`fomc.closed_loop.run_loop`'s ``state_bound``): a state beyond
 #: it stops a trajectory as OUT_OF_BOUNDS. Initial states, disturbance levels and tolerances are
 #: bounded by it: a larger value stops every trajectory at its first step.
@@ -502,6 +509,13 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         plant_spec.get("alpha", scenario.alpha), "plant.alpha", low=0.0, high=1.0, low_open=True,
         default=scenario.alpha,
     )  # fmt: skip
+    if alpha < MIN_ALPHA:
+        check.fail(
+            "plant.alpha", plant_spec.get("alpha"),
+            f"0 < x <= 1 and at least {MIN_ALPHA:g} (below it the Caputo derivative is nearly "
+            "x - x(0): no dynamics to control)",
+        )  # fmt: skip
+        alpha = scenario.alpha
     constants = scenario.constants
     if "constants" in plant_spec:
         try:
@@ -553,8 +567,8 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         data.get("time", {}), "time", ("dt", "t_end", "control_on"), required=("t_end",)
     )
     dt_requested = check.number(
-        time_spec.get("dt", plant.paper.get("dt", 0.005)), "time.dt", low=period * 1e-7,
-        high=period, default=min(0.005, period),
+        time_spec.get("dt", plant.paper.get("dt", 0.005)), "time.dt",
+        low=period / MAX_STEPS_PER_PERIOD, high=period, default=min(0.005, period),
     )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)
     t_end = dt
@@ -865,7 +879,8 @@ def study_from_mapping(data: Any) -> Study:
             cells.append(cell)
     errors = _unique(check.errors) + _merge_cell_errors(cell_errors)
     if not errors:
-        errors = _size_errors(cells, trajectories, chunk, memory)
+        series = len(set(range(min(samples, trajectories))) | set(keep))
+        errors = _size_errors(cells, trajectories, chunk, memory, series, sample_every)
     if errors:
         raise StudyErrors(errors)
     return Study(
@@ -881,8 +896,11 @@ MAX_ROWS = 100_000_000
 MAX_CHUNK_BYTES = 16 * 2**30
 
 
-def _size_errors(cells, trajectories: int, chunk: int, memory) -> list[FomcInputError]:
-    """Sizes the run could not hold: the table's rows, and a chunk's full memory."""
+def _size_errors(
+    cells, trajectories: int, chunk: int, memory, series: int, sample_every: int
+) -> list[FomcInputError]:
+    """Sizes the run could not hold: the table's rows, the time series' rows (``series``
+    trajectories per cell, every ``sample_every`` steps) and a chunk's full memory."""
     from fomc.controllers import controller_class
     from fomc.grid import step_count
     from fomc.plants import get_plant
@@ -896,6 +914,20 @@ def _size_errors(cells, trajectories: int, chunk: int, memory) -> list[FomcInput
                 trajectories,
                 f"at most {MAX_ROWS:.0e} table rows in all (trajectories x controllers x cells "
                 f"= {rows:.3g})",
+            )  # fmt: skip
+        )
+    series_rows = sum(
+        series * len(cell.controllers) * (step_count(cell.t_end, cell.dt) // sample_every + 1)
+        for cell in cells
+    )
+    if series_rows > MAX_SERIES_ROWS:
+        errors.append(
+            FomcInputError(
+                "engine.sample_every",
+                sample_every,
+                f"a step that keeps at most {MAX_SERIES_ROWS:.0e} time-series rows (time points x "
+                f"{series} series trajectories x controllers x cells = {series_rows:.3g}); or "
+                "fewer engine.samples / engine.keep",
             )  # fmt: skip
         )
     kind = memory.get("kind") if isinstance(memory, dict) else memory

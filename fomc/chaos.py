@@ -743,7 +743,7 @@ def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--sweep-transient", type=float, default=250.0, help="bifurcation transient [s] (250)"
     )
     parser.add_argument(
-        "--out", type=Path, default=None, help="output folder (default reports/chaos/SYSTEM)"
+        "--out", type=Path, default=None, help="output folder (default runs/chaos/SYSTEM)"
     )
     parser.add_argument("--no-test", action="store_true", help="only the bifurcation diagram")
     return parser
@@ -811,7 +811,7 @@ def run_command(args: argparse.Namespace, stream: Any = None) -> int:
         except ValueError:
             raise FomcInputError("--x0", args.x0, f"{plant.n} comma-separated numbers") from None
     sweep = parse_sweep(args.sweep, parameter_names(plant)) if args.sweep else None
-    out = Path(args.out) if args.out is not None else Path("reports/chaos") / plant.name
+    out = Path(args.out) if args.out is not None else Path("runs/chaos") / plant.name
 
     fixed = ", ".join(f"{k} = {v:g}" for k, v in constants.items())
     start = plant.initial_state if x0 is None else x0

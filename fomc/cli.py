@@ -30,7 +30,9 @@ def _parser() -> argparse.ArgumentParser:
     example.add_argument("--alpha", type=float, default=0.98, help="order (default 0.98)")
     example.add_argument("--dt", type=float, default=0.005, help="step [s] (default 0.005)")
     example.add_argument("--seed", type=int, default=20261214, help="seed of the initial states")
-    example.add_argument("--out", type=Path, default=Path("reports/example"), help="output folder")
+    example.add_argument(
+        "--out", type=Path, default=Path("runs/example"), help="output folder (runs/example)"
+    )
     example.add_argument("--no-plot", action="store_true", help="skip the figure")
 
     bench = commands.add_parser(
@@ -59,9 +61,25 @@ def _parser() -> argparse.ArgumentParser:
     cli_study.configure(commands)
     for command in commands.choices.values():  # every command that runs the engine
         command.add_argument(
-            "--arch", choices=("cpu", "cuda"), default="cpu", help="Taichi backend (default cpu)"
-        )
+            "--arch", choices=("cpu", "cuda"), default="cpu",
+            help="Taichi backend of the commands that run kernels (default cpu)",
+        )  # fmt: skip
     return parser
+
+
+# Commands that run kernels start Taichi first, so that every kernel runs on --arch; validate and
+# report run none and start nothing; regress starts it itself once its inputs are checked.
+KERNEL_COMMANDS = frozenset({"run", "example", "bench", "simulate", "upo", "chaos"})
+
+
+def _os_error_line(error: OSError) -> str:
+    """An operating-system error (a full disk, a read-only folder, a name too long) as one line:
+    what failed, on which path."""
+    from fomc.study.store import short_path
+
+    reason = error.strerror or str(error) or type(error).__name__
+    paths = [short_path(p) for p in (error.filename, error.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
 
 
 def _example(args: argparse.Namespace) -> int:
@@ -110,13 +128,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "chaos": _chaos,
     }
     try:
-        from fomc.engine.runtime import ensure_runtime
+        if args.command in KERNEL_COMMANDS:
+            from fomc.engine.runtime import ensure_runtime
 
-        ensure_runtime(args.arch)  # first, so that every kernel of the command runs there
+            ensure_runtime(args.arch)  # first, so that every kernel of the command runs there
         return handlers[args.command](args)
     except FomcInputError as error:
         for line in str(error).splitlines():
             print(f"fomc: error: {line}", file=sys.stderr)
+        return 2
+    except OSError as error:  # the file system said no: the user's to fix, not a bug of fomc's
+        print(f"fomc: error: {_os_error_line(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("fomc: interrupted", file=sys.stderr)

@@ -98,7 +98,7 @@ def configure(commands) -> None:
         help="engine memory: full (default), compressed (tolerance 1e-10) or compressed:TOLERANCE",
     )
     simulate.add_argument(
-        "--out", type=Path, help="output folder (default reports/simulate/SYSTEM)"
+        "--out", type=Path, help="output folder (default runs/simulate/SYSTEM)"
     )
     simulate.add_argument("--no-plot", action="store_true", help="skip the figures")
     simulate.add_argument(
@@ -111,7 +111,7 @@ def configure(commands) -> None:
 
     upo = commands.add_parser("upo", help="find the period-T orbits of a plant and draw them")
     add_common(upo)
-    upo.add_argument("--out", type=Path, help="output folder (default reports/upo/SYSTEM)")
+    upo.add_argument("--out", type=Path, help="output folder (default runs/upo/SYSTEM)")
     upo.add_argument("--no-cache", action="store_true", help="recompute even if cached")
 
 
@@ -173,7 +173,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     if args.save_every < 1:
         raise FomcInputError("--save-every", args.save_every, "an integer >= 1")
     result = simulate(config, progress=lambda m: print(m, file=sys.stderr))
-    out = args.out or Path("reports/simulate") / plant.name
+    out = args.out or Path("runs/simulate") / plant.name
     print(result.summary())
     for path in result.write(out, plot=not args.no_plot):
         print(f"wrote {path}")
@@ -220,7 +220,7 @@ def run_upo(args: argparse.Namespace) -> int:
     print(search.table())
     if search.from_cache:
         print("(from the cache; --no-cache recomputes)")
-    out = args.out or Path("reports/upo") / plant.name
+    out = args.out or Path("runs/upo") / plant.name
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "orbits.json", search.to_dict(), indent=1)
     print(f"wrote {out / 'orbits.json'}")

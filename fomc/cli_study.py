@@ -1,8 +1,17 @@
-"""``fomc validate STUDY.toml`` and ``fomc run STUDY.toml [--out DIR] [--resume | --force]``."""
+"""``fomc validate STUDY.toml``, ``fomc run STUDY.toml [--out DIR] [--resume | --force]``,
+``fomc report DIR`` and ``fomc regress STUDY.toml GOLDEN.json``.
+
+``fomc run`` writes to ``runs/<study name>/`` (gitignored) unless ``--out`` says otherwise; the
+committed reports under ``reports/`` are rebuilt only by ``scripts/rebuild_reports.sh``.
+"""
 
 import argparse
 import sys
 from pathlib import Path
+
+from fomc.errors import FomcInputError
+
+RUNS = Path("runs")  # where commands write by default (gitignored): never the committed reports
 
 
 def configure(commands) -> None:
@@ -10,10 +19,19 @@ def configure(commands) -> None:
     validate.add_argument("study", type=Path, help="study file (TOML)")
     run = commands.add_parser("run", help="run a Monte Carlo study into a results store")
     run.add_argument("study", type=Path, help="study file (TOML)")
-    run.add_argument("--out", type=Path, help="results folder (default reports/<study name>)")
+    run.add_argument(
+        "--out", type=Path, help=f"results folder (default {RUNS}/<study name>): a new or empty "
+        "folder, or a fomc results store",
+    )  # fmt: skip
     group = run.add_mutually_exclusive_group()
     group.add_argument("--resume", action="store_true", help="compute only the missing chunks")
-    group.add_argument("--force", action="store_true", help="discard a previous run in --out")
+    group.add_argument(
+        "--force", action="store_true",
+        help="start over: delete the files the previous run wrote in --out (and only those)",
+    )  # fmt: skip
+    run.add_argument(
+        "--no-cache", action="store_true", help="recompute each cell's orbit search, not cached"
+    )
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument("--no-report", action="store_true", help="skip report.md / report.html")
     where = run.add_mutually_exclusive_group()
@@ -28,7 +46,10 @@ def configure(commands) -> None:
     )
     regress.add_argument("study", type=Path, help="study file (TOML)")
     regress.add_argument("golden", type=Path, help="golden summary metrics (JSON)")
-    regress.add_argument("--update", action="store_true", help="(re)write the golden file")
+    regress.add_argument(
+        "--update", action="store_true",
+        help="(re)write the golden file; without it a missing golden file is an error",
+    )  # fmt: skip
     regress.add_argument("--out", type=Path, help="keep the run's store here (default: a temp dir)")
     report = commands.add_parser("report", help="(re)build the report of a study's results")
     report.add_argument("store", type=Path, help="the study's results folder")
@@ -51,23 +72,35 @@ def _describe(study) -> str:
 def run_regress(args: argparse.Namespace) -> int:
     from fomc.report.regress import regress
 
-    return regress(args.study, args.golden, update=args.update, out=args.out)
+    return regress(args.study, args.golden, update=args.update, out=args.out, arch=args.arch)
+
+
+def _build_report(store: Path, **options) -> list[Path]:
+    """The report of the finished study in ``store``, its files listed in the manifest (so that
+    ``--force`` may delete them). The manifest and the table are checked first: a missing or
+    corrupted one is a one-line error, not a traceback from deep in the report."""
+    from fomc.report.render import build
+    from fomc.study.store import read_manifest, read_table, record_report
+
+    read_manifest(store)
+    read_table(store)
+    written = build(store, **options)
+    record_report(store, written)
+    return written
 
 
 def run_report(args: argparse.Namespace) -> int:
-    from fomc.errors import FomcInputError
-    from fomc.report.render import build
-
-    if not (args.store / "trajectories.parquet").exists():
-        raise FomcInputError(
-            "store",
-            str(args.store),
-            "a finished study's folder "
-            "(trajectories.parquet and manifest.json; fomc run writes them)",
-        )
-    for path in build(args.store, k_worst=args.worst):
+    for path in _build_report(args.store, k_worst=args.worst):
         print(f"wrote {path}")
     return 0
+
+
+def default_out(study) -> Path:
+    """``runs/<study name>``; a name that is no folder of its own ('.', '..') is refused."""
+    if study.name in (".", "..") or "/" in study.name or "\\" in study.name:
+        raise FomcInputError("study.name", study.name, "a name that is a folder of its own (not "
+                             "'.' or '..'): it names runs/<name>; or give --out")  # fmt: skip
+    return RUNS / study.name
 
 
 def run_validate(args: argparse.Namespace) -> int:
@@ -83,13 +116,18 @@ def run_run(args: argparse.Namespace) -> int:
     from fomc.study.progress import Progress
     from fomc.study.run import run_study
 
+    if args.workers is not None and args.workers < 1:
+        raise FomcInputError(
+            "--workers", args.workers, "an integer >= 1 (worker processes of a local Dask "
+            "cluster; leave it out to run in this process)",
+        )  # fmt: skip
     study = load_study(args.study)
-    out = args.out or Path("reports") / study.name
+    out = args.out or default_out(study)
     say = (lambda message: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
     say(_describe(study))
     command = " ".join(["fomc", *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
     cluster = None
-    if args.scheduler or args.workers:
+    if args.scheduler is not None or args.workers is not None:
         from fomc.study.dask_cluster import Cluster
 
         cluster = Cluster.connect(args.scheduler) if args.scheduler else Cluster.local(args.workers)
@@ -97,16 +135,14 @@ def run_run(args: argparse.Namespace) -> int:
         summary = run_study(
             study, out, resume=args.resume, force=args.force,
             progress=None if args.quiet else Progress(), say=say, command=command,
-            cluster=cluster,
+            cluster=cluster, use_cache=not args.no_cache,
         )  # fmt: skip
     finally:
         if cluster is not None:
             cluster.close()
     if not args.no_report:
-        from fomc.report.render import build
-
         say("report ...")
-        for path in build(out):
+        for path in _build_report(out):
             if path.suffix in (".md", ".html"):
                 print(f"wrote {path}")
     share = summary.kernel_seconds / summary.seconds if summary.seconds else 0.0

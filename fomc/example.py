@@ -40,7 +40,7 @@ def run_example(
     dt: float = 0.005,
     spread: float = 0.05,
     seed: int = 20261214,
-    out_dir: Path = Path("reports/example"),
+    out_dir: Path = Path("runs/example"),
     plot: bool = True,
 ) -> ExampleRun:
     if batch < 1:

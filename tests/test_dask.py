@@ -1,6 +1,6 @@
 """Chunks on a Dask cluster (a LocalCluster of 2 worker processes started here): the same table
 as in-process, through a killed worker and an interrupted client; an unreachable scheduler is a
-clear error within the timeout."""
+clear error within the timeout, a malformed address at once."""
 
 import os
 import signal
@@ -40,7 +40,9 @@ def in_process(tmp_path_factory):
 
 def test_cluster_table_is_identical_to_in_process(cluster, in_process, tmp_path):
     run_study(study_from_mapping(STUDY), tmp_path, cluster=cluster)
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), in_process)
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True
+    )
     assert {"kind": "dask", "local": True}.items() <= cluster.describe().items()
 
 
@@ -70,7 +72,9 @@ def test_a_killed_worker_loses_nothing(cluster, in_process, tmp_path):
 
     study = study_from_mapping(STUDY)
     run_study(study, tmp_path, cluster=cluster, progress=_Hook(1, kill))
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), in_process)
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True
+    )
     files = sorted(p.name for p in (tmp_path / "chunks").glob("*.parquet"))
     assert files == sorted(chunk.file_name for chunk in plan(study))
     deadline = time.monotonic() + 60  # the nanny restarts the killed worker
@@ -91,7 +95,9 @@ def test_an_interrupted_client_resumes_against_the_cluster(cluster, in_process, 
     assert 3 <= len(written) < len(plan(study_from_mapping(STUDY)))
     summary = run_study(study_from_mapping(STUDY), tmp_path, cluster=cluster, resume=True)
     assert summary.chunks_reused == len(written)
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), in_process)
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True
+    )
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
@@ -101,3 +107,13 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
     assert time.monotonic() - start < 20
     assert raised.value.field == "--scheduler"
     assert "no answer within 3 s" in str(raised.value)
+
+
+@pytest.mark.parametrize("address", ["not-an-address", "http://host:8786", "tcp://host:port"])
+def test_a_malformed_scheduler_address_is_refused_at_once_with_the_reason(address):
+    start = time.monotonic()
+    with pytest.raises(FomcInputError) as raised:
+        Cluster.connect(address, timeout=10)
+    assert time.monotonic() - start < 5  # measured: about 0.01 s; no connection is tried
+    assert raised.value.field == "--scheduler"
+    assert "not an address" in str(raised.value) and "no answer" not in str(raised.value)

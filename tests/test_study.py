@@ -87,7 +87,7 @@ def test_the_same_study_gives_the_same_table_whatever_the_chunking(
     reference_table, chunk, tmp_path
 ):
     table = _run(tiny(**{"engine.chunk": chunk}), tmp_path)
-    pd.testing.assert_frame_equal(table, reference_table)  # bitwise: exact dtype and values
+    pd.testing.assert_frame_equal(table, reference_table, check_exact=True)  # bitwise
 
 
 def test_thread_count_does_not_change_the_table(reference_table, tmp_path):
@@ -105,7 +105,7 @@ def test_thread_count_does_not_change_the_table(reference_table, tmp_path):
         [sys.executable, "-c", script, str(study), str(out)], check=True, env=environment,
         timeout=600,
     )  # fmt: skip
-    pd.testing.assert_frame_equal(pd.read_parquet(out / TABLE), reference_table)
+    pd.testing.assert_frame_equal(pd.read_parquet(out / TABLE), reference_table, check_exact=True)
 
 
 class _Interrupt:
@@ -131,13 +131,17 @@ def test_an_interrupted_run_resumed_equals_an_uninterrupted_one(reference_table,
         run_study(study_from_mapping(TINY), tmp_path, progress=_Interrupt(2))
     finished = sorted(p.name for p in (tmp_path / "chunks").glob("*.parquet"))
     assert len(finished) == 2 and not (tmp_path / TABLE).exists()
-    # a half-written temporary file (a kill -9 during a write) is ignored
-    (tmp_path / "chunks" / ".cell0001_traj00000008.parquet.999.tmp").write_bytes(b"PAR1 trunc")
+    # a half-written temporary file (a kill -9 during a write) is removed, not read
+    stale = tmp_path / "chunks" / ".cell0001_traj00000008.parquet.999.tmp"
+    stale.write_bytes(b"PAR1 trunc")
     run_study(study_from_mapping(TINY), tmp_path, resume=True)
+    assert not stale.exists()
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["chunks_reused"] == 2
     assert manifest["chunks_run"] == len(plan(study_from_mapping(TINY))) - 2
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), reference_table)
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / TABLE), reference_table, check_exact=True
+    )
 
 
 def test_resuming_a_changed_study_is_refused(tmp_path):
@@ -183,13 +187,49 @@ def test_engine_keep_adds_time_series_of_chosen_trajectories(tmp_path):
     assert set(series["controller"]) == {"adaptive", "linear"}
 
 
-def test_every_controller_sees_the_same_scenarios(reference_table):
-    sampled = [c for c in reference_table.columns if c.startswith(("theta", "x0_", "disturbance"))]
-    by_controller = [
-        group.sort_values(["cell", "trajectory"])[sampled].reset_index(drop=True)
-        for _, group in reference_table.groupby("controller")
-    ]
-    pd.testing.assert_frame_equal(by_controller[0], by_controller[1])
+def _record_run_loop(monkeypatch) -> list[dict]:
+    """Wrap ``fomc.closed_loop.run_loop`` (what a study calls for every chunk and controller) to
+    record what each call received; return the list the calls are appended to."""
+    import fomc.closed_loop
+
+    calls, original = [], fomc.closed_loop.run_loop
+
+    def recording(plant, controller, **options):
+        calls.append({
+            "controller": type(controller).__name__, "chunk": options.get("metrics") is not None,
+            **{key: np.array(options[key], copy=True)
+               for key in ("initial_states", "theta", "disturbances")},
+        })  # fmt: skip
+        return original(plant, controller, **options)
+
+    monkeypatch.setattr(fomc.closed_loop, "run_loop", recording)
+    return calls
+
+
+def _same_bits(first: np.ndarray, second: np.ndarray) -> bool:
+    return first.shape == second.shape and first.dtype == second.dtype and (
+        first.tobytes() == second.tobytes())  # fmt: skip
+
+
+def test_every_controller_sees_the_same_scenarios(monkeypatch, tmp_path):
+    """What run_loop received, call by call: every chunk (and the sample series) runs each
+    controller once, on bitwise the same initial states, plant parameters and disturbances."""
+    calls = _record_run_loop(monkeypatch)
+    data = tiny(**{"study.trajectories": 3, "engine.chunk": 2, "engine.samples": 1})
+    study = study_from_mapping(data)
+    run_study(study, tmp_path)
+    controllers = sorted(type(c).__name__ for c in study.cells[0].controllers.values())
+    assert len(controllers) == 2
+    # calls come in blocks, one per chunk (or per cell's sample series), a call per controller
+    assert len(calls) % 2 == 0 and len(calls) == 2 * (len(plan(study)) + len(study.cells))
+    rows = 0
+    for block in (calls[i : i + 2] for i in range(0, len(calls), 2)):
+        assert sorted(call["controller"] for call in block) == controllers
+        assert block[0]["chunk"] == block[1]["chunk"]
+        for key in ("initial_states", "theta", "disturbances"):
+            assert _same_bits(block[0][key], block[1][key]), key
+        rows += len(block[0]["initial_states"]) if block[0]["chunk"] else 0
+    assert rows == study.trajectories * len(study.cells)
 
 
 def test_a_scenario_depends_on_seed_cell_and_index_only():

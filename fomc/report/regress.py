@@ -17,6 +17,9 @@ the tolerances are what they are:
 - infinities ("not reached") must match exactly.
 
 Anything else moves a metric that a report states, and fails.
+
+A golden file that is missing (without ``--update``: a typo in a CI path must not pass by writing
+one) or that does not read back as one is a one-line error, exit status 2, before the study runs.
 """
 
 import json
@@ -26,7 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fomc.errors import FomcInputError
+from fomc.json_output import write_text_atomic
 from fomc.report import aggregate
+from fomc.study.store import StoreError, read_manifest, read_table
 
 EXACT = ("trajectories", "converged", "success", "periodic")
 RELATIVE = 1e-6
@@ -43,10 +49,8 @@ def _kind(column: str) -> str:
 
 
 def summary_rows(store: Path) -> tuple[list[dict], dict]:
-    import pandas as pd
-
-    manifest = json.loads((Path(store) / "manifest.json").read_text())
-    table = pd.read_parquet(Path(store) / "trajectories.parquet")
+    manifest = read_manifest(store)
+    table = read_table(store)
     frame = aggregate.summary(table, int(manifest["seed"]))
     return [{key: _plain(value) for key, value in row.items()} for row in
             frame.to_dict("records")], manifest  # fmt: skip
@@ -119,28 +123,57 @@ def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
     return differences
 
 
+def read_golden(path: Path) -> dict:
+    """The golden file at ``path``, checked to be one (rows of cell, controller and metric values
+    that are numbers, null or strings); anything else is a one-line error naming the path."""
+    path = Path(path)
+    if not path.exists():
+        raise FomcInputError("golden", str(path), "an existing golden file (fomc regress STUDY "
+                             "GOLDEN --update writes one)")  # fmt: skip
+    remedy = "a golden file written by fomc regress --update; rewrite it with --update"
+    try:
+        golden = json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+        raise StoreError(path, f"not a valid golden file (truncated or corrupted: {error})",
+                         remedy) from None  # fmt: skip
+    rows = golden.get("rows") if isinstance(golden, dict) else None
+    plain = (type(None), bool, int, float, str)
+    if not isinstance(rows, list) or not all(
+        isinstance(row, dict) and isinstance(row.get("controller"), str)
+        and isinstance(row.get("cell"), int) and all(isinstance(v, plain) for v in row.values())
+        for row in rows
+    ):  # fmt: skip
+        raise StoreError(path, "not a valid golden file (no list of rows with cell, controller "
+                         "and metric values)", remedy)  # fmt: skip
+    return golden
+
+
 def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | None = None,
-            say=print) -> int:  # fmt: skip
-    """Exit status: 0 same (or updated), 1 differences."""
+            say=print, arch: str | None = None) -> int:  # fmt: skip
+    """Exit status: 0 same (or updated), 1 differences. The study and (unless ``update``) the
+    golden file are read and checked before anything runs; ``arch``: the Taichi backend, started
+    only then."""
+    from fomc.engine.runtime import ensure_runtime
     from fomc.study.config import load_study
     from fomc.study.run import run_study
 
     study = load_study(study_path)
+    golden = None if update else read_golden(golden_path)
+    ensure_runtime(arch)
     with tempfile.TemporaryDirectory() as scratch:
         store = Path(out) if out is not None else Path(scratch) / study.name
         run_study(study, store, force=True)
         rows, manifest = summary_rows(store)
     dt = float(np.max([cell["dt"] for cell in manifest["cells"]]))
-    if update or not Path(golden_path).exists():
+    if golden is None:
         golden = {"study": str(study_path), "digest": study.digest,
                   "tolerances": {"exact": list(EXACT) + ["status_*", "needed_for_*"],
                                  "times": f"{TIME_STEPS} dt", "others": f"{RELATIVE:g} relative"},
                   "rows": rows}  # fmt: skip
         Path(golden_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(golden_path).write_text(json.dumps(golden, indent=1) + "\n")
+        write_text_atomic(Path(golden_path), json.dumps(golden, indent=1) + "\n")
         say(f"wrote {golden_path}: {len(rows)} rows of summary metrics")
         return 0
-    golden = json.loads(Path(golden_path).read_text())
     if golden.get("digest") != study.digest:
         say(f"note: the golden file was made from study digest {golden.get('digest')}, this study "
             f"is {study.digest}")  # fmt: skip

@@ -16,13 +16,15 @@ and writes each result into the results store as it arrives, exactly as an in-pr
   again elsewhere; only the client writes chunk files, once each, on arrival, atomically. An
   interrupted client leaves every chunk written so far; ``--resume`` (against the cluster or not)
   computes the rest. A scheduler that does not answer within ``CONNECT_TIMEOUT`` seconds is a
-  user error naming ``--scheduler``.
+  user error naming ``--scheduler``; so is an address Dask cannot parse (at once, with Dask's
+  reason: ``not-an-address`` lacks a port).
 
 Dask is an optional extra (``pip install 'fomc[dask]'``); nothing here is imported otherwise.
 """
 
 import os
 import threading
+import time
 import uuid
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -56,14 +58,26 @@ class Cluster:
 
     @classmethod
     def connect(cls, address: str, timeout: float = CONNECT_TIMEOUT) -> "Cluster":
+        """A client of the scheduler at ``address``. A malformed address is refused at once
+        with Dask's reason; "no answer within" is said only when the timeout really ran out."""
         distributed = _import_distributed()
+        allowed = "the address of a running Dask scheduler, e.g. tcp://host:8786"
+        try:  # parsed first: a Client made of a bad address complains again when collected
+            from distributed.comm import get_address_host_port
+
+            get_address_host_port(address)
+        except ValueError as error:  # no port, an unknown scheme: Dask says which
+            raise FomcInputError(
+                "--scheduler", address, f"{allowed} (not an address: {error})"
+            ) from None
+        started = time.monotonic()
         try:
             client = distributed.Client(address, timeout=timeout, set_as_default=True)
         except (OSError, TimeoutError, ValueError) as error:
-            raise FomcInputError(
-                "--scheduler", address, f"the address of a running Dask scheduler, e.g. "
-                f"tcp://host:8786 (no answer within {timeout:g} s: {error})",
-            ) from None  # fmt: skip
+            waited = time.monotonic() - started
+            why = (f"no answer within {timeout:g} s" if waited >= 0.9 * timeout
+                   else f"could not connect after {waited:.1f} s")  # fmt: skip
+            raise FomcInputError("--scheduler", address, f"{allowed} ({why}: {error})") from None
         return cls(client, address)
 
     @classmethod

@@ -5,22 +5,23 @@ from (seed, cell, index), which gives exactly the values in its row, so the repl
 the table summarises, with the full time series and the figures of ``fomc simulate``.
 """
 
-import json
 from pathlib import Path
 
 from fomc.disturbance import MAX_TONES, Disturbance
 from fomc.errors import FomcInputError
 from fomc.simulate import SimulationConfig
 from fomc.study.config import study_from_mapping
-from fomc.study.run import MANIFEST
 from fomc.study.sampling import sample
+from fomc.study.store import MANIFEST, StoreError, read_manifest
 
 
 def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -> SimulationConfig:
-    manifest_path = Path(store) / MANIFEST
-    if not manifest_path.exists():
-        raise FomcInputError("--from", str(store), "a study's results folder (with manifest.json)")
-    manifest = json.loads(manifest_path.read_text())
+    """The ``fomc simulate`` run of one trajectory of the store at ``store`` (a missing or
+    corrupted manifest is a one-line StoreError)."""
+    manifest = read_manifest(store)
+    if not isinstance(manifest.get("source"), dict):
+        raise StoreError(Path(store) / MANIFEST, "holds no study source to replay",
+                         "a store written by fomc run")  # fmt: skip
     study = study_from_mapping(manifest["source"])
     if not 0 <= cell < len(study.cells):
         raise FomcInputError("--cell", cell, f"0 .. {len(study.cells) - 1}")

@@ -1,12 +1,13 @@
 """Run a study: sampled scenarios -> the engine in chunks -> per-trajectory rows -> the store.
 
-The results store (``reports/<name>/`` unless told otherwise):
+The results store (``runs/<name>/`` from the command line unless told otherwise; its layout,
+ownership marker and checks: :mod:`fomc.study.store`):
 
-- ``manifest.json``: the resolved study and its digest, versions, platform, the step used and the
-  orbit of every cell, the chunk plan, start and end times;
+- ``manifest.json``: the marker ``"fomc_store": 1``, the resolved study and its digest, versions,
+  platform, the step used and the orbit of every cell, the chunk plan, start and end times;
 - ``chunks/cellCCCC_trajTTTTTTTT.parquet``: one file per chunk (a range of trajectory indices of
   one cell, every controller), written to a temporary name and renamed, so that a file that
-  exists is complete whatever happens to the process;
+  exists is complete whatever happens to the process, and labelled with the chunk it is;
 - ``trajectories.parquet``: every chunk gathered in plan order (one row per trajectory and
   controller), written the same way at the end;
 - ``samples.parquet``: decimated time series of the first ``engine.samples`` trajectories of each
@@ -16,16 +17,20 @@ Times in the table (``convergence_time``: tracking error to the reference UPO be
 for good; ``periodicity_time``: the same for ||x(t) - x(t - T)||) are seconds after the
 controller's switch-on, NaN when it never happens within the horizon.
 
-``--resume`` (or running the same study into a store that holds it) computes only the chunks
-whose file is missing (a store of a different study is refused; ``--force`` starts over); the
-table it gathers is the one an uninterrupted run writes, bit for bit, because a trajectory
-depends on (seed, cell, index) alone and the engine's result for a trajectory does not depend on
-the batch it runs in.
+``--resume`` (or running the same study into a store that holds it) reuses every chunk file
+that reads back as the chunk of this study it should be and computes the rest (a corrupted or
+foreign file is named and recomputed; a store of a different study, of another store format or
+written by another fomc version is refused; ``--force`` starts over); the table it gathers is
+the one an uninterrupted run writes, bit for bit, because a trajectory depends on (seed, cell,
+index) alone and the engine's result for a trajectory does not depend on the batch it runs in.
+
+Everything that can fail before the first result (the folder checks, each cell's orbit search
+and memory) is done before anything is written, so a refused or failed start leaves no half
+store.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
@@ -38,13 +43,15 @@ import numpy as np
 import pandas as pd
 
 from fomc.errors import FomcInputError
+from fomc.grid import step_count
 from fomc.json_output import write_json
+from fomc.study import store
 from fomc.study.config import Cell, Study
 from fomc.study.sampling import sample
+from fomc.study.store import MANIFEST, SAMPLES, TABLE
 
-MANIFEST = "manifest.json"
-TABLE = "trajectories.parquet"
-SAMPLES = "samples.parquet"
+__all__ = ["MANIFEST", "SAMPLES", "TABLE", "Chunk", "RunSummary", "plan", "run_chunk",
+           "run_study"]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -90,7 +97,7 @@ class _CellContext:
     orbit: dict
 
 
-def _prepare_cell(cell: Cell, say: Callable[[str], None]) -> _CellContext:
+def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True) -> _CellContext:
     from fomc.orbits import find_orbits
     from fomc.plants import get_plant
 
@@ -98,7 +105,7 @@ def _prepare_cell(cell: Cell, say: Callable[[str], None]) -> _CellContext:
     say(f"cell {cell.index}: period-{cell.period:.4g} orbits of {plant.name} (harmonic balance)")
     search = find_orbits(
         plant, alpha=cell.alpha, period=cell.period, theta=plant.theta, constants=cell.constants,
-        harmonics=cell.harmonics, rule=cell.orbit_rule, dt=cell.dt,
+        harmonics=cell.harmonics, rule=cell.orbit_rule, dt=cell.dt, use_cache=use_cache,
     )  # fmt: skip
     target = search.target if search.target_index is not None else None
     for name, settings in cell.controllers.items():
@@ -158,7 +165,7 @@ def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.Da
     for name, controller in cell.controllers.items():
         solution = _run_scenarios(
             study, prepared, controller, scenarios, metrics=settings, reference=reference,
-            save_every=max(1, round(cell.t_end / cell.dt)),
+            save_every=step_count(cell.t_end, cell.dt),
         )  # fmt: skip
         kernel_seconds += solution.wall_seconds
         first_on = loop_metrics.on_step(controller.t_on, cell.dt)
@@ -208,20 +215,12 @@ def _own_orbits(cell: Cell, plant, nominal, thetas: np.ndarray) -> list:
     )  # fmt: skip
 
 
-def _atomic_parquet(frame: pd.DataFrame, path: Path) -> None:
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    frame.to_parquet(temporary, index=False)
-    with open(temporary, "rb") as handle:
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
-
-
 def _memory_description(memory, cell: Cell) -> dict:
     """What the engine's memory is for this cell: for compressed, L, K and the weight error."""
     from fomc.engine import memory_strategy
 
     strategy = memory_strategy(memory)
-    strategy.prepare(cell.alpha, int(round(cell.t_end / cell.dt)), 1, 1)
+    strategy.prepare(cell.alpha, step_count(cell.t_end, cell.dt), 1, 1)
     return strategy.describe()
 
 
@@ -246,6 +245,68 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
+def _resolved_settings(study: Study) -> dict:
+    """Every setting of the study as it was run: what the manifest records as "resolved".
+
+    LEAD: the one place to switch to ``study.resolved()`` (every resolved setting, JSON-able)
+    once the validation branch that adds it is merged; until then the validated source."""
+    return study.source
+
+
+def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> None:
+    """Refuse to continue a store of another format, fomc version or study (one line each)."""
+    import fomc
+
+    written = store.store_format(previous)
+    if written != store.STORE_FORMAT:
+        raise FomcInputError(
+            field, str(out), f"a results store of format {store.STORE_FORMAT} to continue: this "
+            f"one is of format {written} (written by an older fomc); start over with --force",
+        )  # fmt: skip
+    version = (previous.get("versions") or {}).get("fomc")
+    if version != fomc.__version__:
+        raise FomcInputError(
+            field, str(out), f"a store written by this fomc version to continue: it was written "
+            f"by fomc {version}, this is fomc {fomc.__version__} (continue it with that version, "
+            "run into another --out, or start over with --force)",
+        )  # fmt: skip
+    if previous.get("digest") != study.digest:
+        raise FomcInputError(
+            field, str(out), f"a store of the same study: it holds digest "
+            f"{previous.get('digest')}, this study is {study.digest} (the study changed; run it "
+            "into another --out, or start over with --force)",
+        )  # fmt: skip
+
+
+def _reusable_chunks(study: Study, chunk_plan: list[Chunk], chunks_dir: Path, say) -> set[str]:
+    """The planned chunk files that read back as the chunk of this study they should be; each
+    other one that exists is named in a line (it is recomputed)."""
+    controllers = list(study.cells[0].controllers)
+    reusable = set()
+    for chunk in chunk_plan:
+        path = chunks_dir / chunk.file_name
+        if not path.exists():
+            continue
+        problem = store.chunk_problem(path, study.digest, chunk.cell, chunk.start, chunk.stop,
+                                      controllers)  # fmt: skip
+        if problem is None:
+            reusable.add(chunk.file_name)
+        else:
+            say(f"{path}: {problem}: recomputing it")
+    return reusable
+
+
+def _continuing_line(out: Path, found: int, planned: int) -> str:
+    """What a resumed run found: 'found 2 of 2 chunks complete: reusing them'."""
+    if found == planned:
+        what = "reusing them"
+    elif found == 0:
+        what = "computing them all"
+    else:
+        what = f"reusing them, computing the other {planned - found}"
+    return f"{out} holds a run of this study: found {found} of {planned} chunks complete: {what}"
+
+
 def run_study(
     study: Study,
     out: Path,
@@ -256,42 +317,49 @@ def run_study(
     say: Callable[[str], None] = lambda message: None,
     command: str = "",
     cluster=None,
+    use_cache: bool = True,
 ) -> RunSummary:
     """Run (or resume) ``study`` into the store at ``out``; see the module docstring.
 
     ``cluster``: None (in this process), or a :class:`fomc.study.dask_cluster.Cluster` whose
-    workers compute the chunks; this process writes them, so the store is the same."""
+    workers compute the chunks; this process writes them, so the store is the same.
+    ``use_cache``: False recomputes every cell's orbit search instead of reading the cache."""
     from fomc.engine.runtime import ensure_runtime
 
     started = time.perf_counter()
     out = Path(out)
-    chunks_dir = out / "chunks"
+    chunks_dir = out / store.CHUNKS
     manifest_path = out / MANIFEST
-    if manifest_path.exists() and not force:
-        previous = json.loads(manifest_path.read_text())
-        if previous.get("digest") != study.digest:
-            raise FomcInputError(
-                "--resume" if resume else "--out", str(out), f"a store of the same study: it "
-                f"holds digest {previous.get('digest')}, this study is {study.digest} (the study "
-                "changed; run it into another --out, or start over with --force)",
-            )  # fmt: skip
-        if not resume:
-            say(f"{out} holds a run of this study: continuing it (--force starts over)")
-            resume = True
-    elif resume:
+    # 1. everything that can refuse or fail, before anything is written
+    previous = store.open_for_writing(out)
+    continuing = previous is not None and not force
+    if continuing:
+        _check_resumable(previous, study, out, "--resume" if resume else "--out")
+    elif resume and previous is None:
         say(f"nothing to resume in {out}: starting")
-    if force and chunks_dir.exists():
-        for stale in chunks_dir.glob("*.parquet"):
-            stale.unlink()
-    chunks_dir.mkdir(parents=True, exist_ok=True)
     runtime = ensure_runtime()
     chunk_plan = plan(study)
-    done = {path.name for path in chunks_dir.glob("*.parquet")} if resume else set()
+    prepared, cells = {}, []
+    for cell in study.cells:
+        prepared[cell.index] = _prepare_cell(cell, say, use_cache=use_cache)
+        cells.append(
+            {
+                "index": cell.index, "coordinates": cell.coordinates, "system": cell.system,
+                "scenario": cell.scenario, "alpha": cell.alpha, "period": cell.period,
+                "dt": cell.dt, "delay_steps": cell.delay_steps, "t_end": cell.t_end,
+                "control_on": cell.control_on, "steps": step_count(cell.t_end, cell.dt),
+                "orbit": prepared[cell.index].orbit,
+                "memory": _memory_description(study.memory, cell),
+                "controllers": {n: c.settings() for n, c in cell.controllers.items()},
+            }
+        )  # fmt: skip
     manifest = {
+        store.MARKER: store.STORE_FORMAT,
         "study": study.name,
         "digest": study.digest,
         "command": command,
-        "source": study.source,
+        "resolved": _resolved_settings(study),
+        "source": study.source,  # what a replay or a cluster worker rebuilds the study from
         "seed": study.seed,
         "trajectories_per_cell": study.trajectories,
         "controllers": list(study.cells[0].controllers),
@@ -300,28 +368,33 @@ def run_study(
         "arch": runtime.arch,
         "executor": "in-process" if cluster is None else cluster.describe(),
         "threads": runtime.threads,
+        "orbit_cache": use_cache,
         "started": _now(),
         "finished": None,
-        "cells": [],
+        "cells": cells,
         "chunks": [chunk.file_name for chunk in chunk_plan],
+        # the report's files survive a resume (they are fomc's, for --force to delete)
+        store.REPORT_FILES: list(previous.get(store.REPORT_FILES, [])) if continuing else [],
     }
-    prepared = {}
-    for cell in study.cells:
-        prepared[cell.index] = _prepare_cell(cell, say)
-        manifest["cells"].append(
-            {
-                "index": cell.index, "coordinates": cell.coordinates, "system": cell.system,
-                "scenario": cell.scenario, "alpha": cell.alpha, "period": cell.period,
-                "dt": cell.dt, "delay_steps": cell.delay_steps, "t_end": cell.t_end,
-                "control_on": cell.control_on, "steps": int(round(cell.t_end / cell.dt)),
-                "orbit": prepared[cell.index].orbit,
-                "memory": _memory_description(study.memory, cell),
-                "controllers": {n: c.settings() for n, c in cell.controllers.items()},
-            }
-        )  # fmt: skip
-    write_json(manifest_path, manifest, indent=1)
 
-    reused = sum(chunk.file_name in done for chunk in chunk_plan)
+    # 2. the store: stale temporaries out, the previous run's files out on --force, the manifest
+    out.mkdir(parents=True, exist_ok=True)
+    stale = store.remove_stale_temporaries(out)
+    if stale:
+        say(f"removed {len(stale)} temporary file(s) left by an interrupted write: "
+            f"{', '.join(p.name for p in stale[:3])}{' ...' if len(stale) > 3 else ''}")
+    if force and previous is not None:
+        removed = store.discard(out, previous)
+        say(f"--force: removed the {len(removed)} file(s) the previous run wrote in {out}")
+    done = set()
+    if continuing:
+        done = _reusable_chunks(study, chunk_plan, chunks_dir, say)
+        say(_continuing_line(out, len(done), len(chunk_plan)) + " (--force starts over)")
+    write_json(manifest_path, manifest, indent=1)
+    chunks_dir.mkdir(exist_ok=True)
+
+    # 3. the chunks
+    reused = len(done)
     kernel_seconds, trajectory_steps, finished = 0.0, 0, 0
     if progress is not None:
         progress.start(total_trajectories=study.trajectories * len(study.cells), already=sum(
@@ -336,11 +409,13 @@ def run_study(
         results = run_on_cluster(cluster, study, pending, targets, say)
     try:
         for chunk, frame, seconds in results:  # in the order chunks complete
-            _atomic_parquet(frame, chunks_dir / chunk.file_name)
-            cell = prepared[chunk.cell]
+            identity = store.chunk_identity(study.digest, chunk.cell, chunk.start, chunk.stop,
+                                            list(frame.columns))  # fmt: skip
+            store.write_parquet(frame, chunks_dir / chunk.file_name, identity)
+            cell = prepared[chunk.cell].cell
             kernel_seconds += seconds
-            steps = (chunk.stop - chunk.start) * len(cell.cell.controllers)
-            trajectory_steps += steps * int(round(cell.cell.t_end / cell.cell.dt))
+            steps = (chunk.stop - chunk.start) * len(cell.controllers)
+            trajectory_steps += steps * step_count(cell.t_end, cell.dt)
             finished += 1
             if progress is not None:
                 progress.advance(chunk.stop - chunk.start)
@@ -349,12 +424,18 @@ def run_study(
     if progress is not None:
         progress.finish()
 
+    # 4. the table and the sample series
     table = _gather(study, [chunks_dir / chunk.file_name for chunk in chunk_plan])
-    _atomic_parquet(table, out / TABLE)
-    if study.series_indices:
+    store.write_parquet(table, out / TABLE)
+    # a finished run of the same study left its sample series: they are the same, keep them
+    samples_kept = continuing and previous.get("finished") is not None and (
+        out / SAMPLES).is_file() and store.readable_parquet(out / SAMPLES)  # fmt: skip
+    if study.series_indices and samples_kept:
+        say(f"time series of trajectories {study.series_indices}: reusing {out / SAMPLES}")
+    elif study.series_indices:
         say(f"time series of trajectories {study.series_indices} of each cell, every "
             f"{study.sample_every} steps")  # fmt: skip
-        _atomic_parquet(_samples(study, prepared), out / SAMPLES)
+        store.write_parquet(_samples(study, prepared), out / SAMPLES)
     seconds = time.perf_counter() - started
     manifest.update(
         finished=_now(), seconds=seconds, chunks_run=finished, chunks_reused=reused,

@@ -1,0 +1,327 @@
+"""A study's results store on disk: its layout, whose it is, and what in it can be trusted.
+
+Layout of a store (a folder; ``fomc run`` defaults to ``runs/<study name>/``)::
+
+    manifest.json                           {"fomc_store": 1, ...}: the marker, the study, the plan
+    chunks/cellCCCC_trajTTTTTTTT.parquet    one per chunk of the plan
+    trajectories.parquet                    every chunk, gathered
+    samples.parquet                         decimated time series for the report's figures
+    report.md, report.html, *.csv, figures/ the report (the files are listed in the manifest)
+
+Ownership: fomc writes only into a folder that is missing, empty, or a store of its own (a
+``manifest.json`` carrying the ``fomc_store`` marker; a manifest written before the marker existed,
+format 0, is recognised by its keys and may only be started over). ``--force`` deletes what the
+previous manifest says fomc wrote there (the planned chunk files, the table, the samples, the
+report files it lists) and nothing else: any other file, under ``chunks/`` too, stays.
+
+Every file is written under a temporary name ``.NAME.PID.tmp`` beside it and renamed into place,
+so a file that exists is complete; temporaries left by a kill or a full disk are removed when the
+next run starts. A chunk file carries its identity (study digest, cell, trajectory range, the
+columns written) in the parquet key-value metadata, and a resumed run reuses a chunk only if the
+file reads back as that chunk of this study: a corrupted, truncated or foreign one is named and
+recomputed.
+
+A problem with what is on disk (a corrupted manifest, a missing one, a folder that holds a user's
+files) is a :class:`StoreError`: one line naming the path, exit status 2 on the command line.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Iterable
+from pathlib import Path
+
+from fomc.errors import FomcInputError
+from fomc.json_output import write_atomic, write_json
+
+STORE_FORMAT = 1  # the layout and manifest keys above; a store of another format is not resumed
+MARKER = "fomc_store"
+MANIFEST = "manifest.json"
+TABLE = "trajectories.parquet"
+SAMPLES = "samples.parquet"
+CHUNKS = "chunks"
+CHUNK_METADATA = b"fomc_chunk"
+REPORT_FILES = "report_files"  # manifest key: the report's files, relative to the store
+
+_TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
+_LEGACY_KEYS = {"study", "digest", "chunks", "cells", "source"}
+
+
+class StoreError(FomcInputError):
+    """A file or folder that is not what fomc needs there: ``PATH: what is wrong (what to do)``."""
+
+    def __init__(self, path: str | Path, problem: str, remedy: str) -> None:
+        super().__init__(str(path), problem, remedy)
+        self.args = (f"{short_path(path)}: {problem} ({remedy})",)
+
+
+def short_path(path: str | Path, limit: int = 200) -> str:
+    """A path as printed in one error line: a 5,000-character name is cut in the middle."""
+    text = str(path)
+    return text if len(text) <= limit else f"{text[: limit // 2]}...{text[-limit // 2 :]}"
+
+
+# -- writing -----------------------------------------------------------------------------------
+
+
+def write_parquet(frame, path: str | Path, metadata: dict | None = None) -> Path:
+    """``frame`` (no index) as parquet, atomically, with ``metadata`` as JSON under the key
+    ``fomc_chunk`` of the file's key-value metadata when given."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    if metadata is not None:
+        table = table.replace_schema_metadata(
+            {**(table.schema.metadata or {}), CHUNK_METADATA: json.dumps(metadata).encode()}
+        )
+    return write_atomic(path, lambda temporary: pq.write_table(table, temporary))
+
+
+# -- reading -----------------------------------------------------------------------------------
+
+
+def read_json(path: str | Path, what: str, remedy: str) -> dict:
+    """A JSON object from ``path``; a missing, unreadable or malformed file is a StoreError."""
+    path = Path(path)
+    if not path.is_file():
+        raise StoreError(path, f"no {what} here" if not path.exists() else "not a file", remedy)
+    try:
+        value = json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+        raise StoreError(path, f"not a valid {what} (truncated or corrupted: {error})",
+                         remedy) from None  # fmt: skip
+    if not isinstance(value, dict):
+        raise StoreError(path, f"not a valid {what} (not a JSON object)", remedy)
+    return value
+
+
+def read_manifest(store: str | Path) -> dict:
+    """The manifest of the store at ``store`` (a folder written by ``fomc run``)."""
+    store = Path(store)
+    if not store.is_dir():
+        raise StoreError(store, "not a folder" if store.exists() else "no such folder",
+                         "a study's results folder, written by fomc run")  # fmt: skip
+    manifest = read_json(store / MANIFEST, "manifest of a fomc results store",
+                         "a study's results folder, written by fomc run; run the study again "
+                         "into another --out")  # fmt: skip
+    if store_format(manifest) is None:
+        raise StoreError(store / MANIFEST, "not the manifest of a fomc results store",
+                         "a study's results folder, written by fomc run")  # fmt: skip
+    return manifest
+
+
+def read_table(store: str | Path, name: str = TABLE):
+    """``store/name`` as a DataFrame; a missing or corrupted file is a StoreError."""
+    import pandas as pd
+
+    path = Path(store) / name
+    remedy = "rerun the study into this folder (fomc run STUDY --out DIR --resume) to rebuild it"
+    if not path.is_file():
+        raise StoreError(path, "missing" if not path.exists() else "not a file", remedy)
+    try:
+        return pd.read_parquet(path)
+    except OSError:
+        raise
+    except Exception as error:  # pyarrow's ArrowInvalid and kin: the bytes are not a table
+        raise StoreError(path, f"not a readable parquet table ({type(error).__name__}: "
+                         f"{_first_line(error)})", remedy) from None  # fmt: skip
+
+
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip().splitlines()
+    return short_path(text[0], 160) if text else "no message"
+
+
+def readable_parquet(path: Path) -> bool:
+    """Whether ``path`` is a parquet file that reads back whole."""
+    import pyarrow.parquet as pq
+
+    try:
+        pq.read_table(path)
+    except OSError as error:
+        if error.errno is not None:
+            raise  # the system's error, not a bad file
+        return False
+    except Exception:  # ArrowInvalid and kin
+        return False
+    return True
+
+
+def store_format(manifest: dict) -> int | None:
+    """The store format of a manifest: its marker, 0 for a fomc manifest from before the marker,
+    None for a file that is not a fomc manifest."""
+    marker = manifest.get(MARKER)
+    if isinstance(marker, int) and not isinstance(marker, bool):
+        return marker
+    if marker is None and _LEGACY_KEYS <= manifest.keys():
+        return 0
+    return None
+
+
+# -- ownership ---------------------------------------------------------------------------------
+
+
+def _is_temporary(path: Path) -> bool:
+    return path.is_file() and _TEMPORARY.match(path.name) is not None
+
+
+def _holds_nothing(folder: Path) -> bool:
+    """Nothing but fomc's own temporaries and empty ``chunks/`` (what a run that failed before its
+    manifest was written can leave)."""
+    for entry in folder.iterdir():
+        if _is_temporary(entry):
+            continue
+        if entry.name == CHUNKS and entry.is_dir() and _holds_nothing(entry):
+            continue
+        return False
+    return True
+
+
+def open_for_writing(out: str | Path) -> dict | None:
+    """Check that fomc may write the store at ``out`` and return its manifest (None for a new or
+    empty folder). Writes nothing. Refused, each as one StoreError naming the path: a file, a
+    path below a file, a folder fomc cannot write to, a folder that holds files and no fomc
+    manifest, a corrupted manifest."""
+    out = Path(out)
+    for parent in reversed(out.parents):  # the first ancestor that is a file blocks the path
+        if parent.exists() and not parent.is_dir():
+            raise StoreError(out, f"below {short_path(parent)}, which is a file",
+                             "--out must be a folder path")  # fmt: skip
+    if out.exists() and not out.is_dir():
+        raise StoreError(out, "a file, not a folder", "--out must be a folder path")
+    existing = next(p for p in (out, *out.parents) if p.exists()) if not out.exists() else out
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise StoreError(existing, "fomc may not write here (permission denied)",
+                         "a folder you can write to (--out)")  # fmt: skip
+    if not out.exists() or _holds_nothing(out):
+        return None
+    if not (out / MANIFEST).exists():
+        raise StoreError(out, "holds files and no fomc manifest.json: fomc writes only into an "
+                         "empty folder or a results store of its own",
+                         "another --out, or an empty folder")  # fmt: skip
+    manifest = read_json(out / MANIFEST, "fomc manifest",
+                         "another --out; fomc cannot tell which files in this folder it wrote")
+    if store_format(manifest) is None:
+        raise StoreError(out / MANIFEST, "not a fomc results store's manifest: fomc writes only "
+                         "into an empty folder or a results store of its own",
+                         "another --out, or an empty folder")  # fmt: skip
+    return manifest
+
+
+def remove_stale_temporaries(out: Path) -> list[Path]:
+    """Remove the temporary files (``.NAME.PID.tmp``) an interrupted write left in the store and
+    its ``chunks/``; return them."""
+    removed = []
+    for folder in (out, out / CHUNKS):
+        if folder.is_dir():
+            for entry in sorted(folder.iterdir()):
+                if _is_temporary(entry):
+                    entry.unlink(missing_ok=True)
+                    removed.append(entry)
+    return removed
+
+
+def _inside(out: Path, relative: str) -> Path | None:
+    """``out / relative`` if it stays inside ``out`` (a manifest's list is not trusted further)."""
+    candidate = Path(relative)
+    if candidate.is_absolute() or ".." in candidate.parts or not candidate.parts:
+        return None
+    return out / candidate
+
+
+def files_written(out: Path, manifest: dict) -> list[Path]:
+    """The files a store's manifest says fomc wrote (the planned chunks, the table, the samples,
+    the listed report files), those that exist."""
+    names = [f"{CHUNKS}/{name}" for name in manifest.get("chunks", []) if isinstance(name, str)
+             and "/" not in name]  # fmt: skip
+    names += [TABLE, SAMPLES]
+    names += [name for name in manifest.get(REPORT_FILES, []) if isinstance(name, str)]
+    paths = [_inside(out, name) for name in names]
+    return [path for path in dict.fromkeys(paths) if path is not None and path.is_file()]
+
+
+def discard(out: Path, manifest: dict) -> list[Path]:
+    """``--force``: delete the files fomc wrote into the store (see :func:`files_written`)."""
+    removed = files_written(out, manifest)
+    for path in removed:
+        path.unlink(missing_ok=True)
+    return removed
+
+
+def relative_report_files(out: Path, paths: Iterable[Path]) -> list[str]:
+    """The report's files as the manifest lists them: relative to the store, inside it."""
+    listed = []
+    for path in paths:
+        try:
+            listed.append(Path(path).resolve().relative_to(Path(out).resolve()).as_posix())
+        except ValueError:
+            continue  # written elsewhere: not the store's to delete
+    return listed
+
+
+def record_report(out: Path, paths: Iterable[Path]) -> None:
+    """Add the report's files to the manifest, so that ``--force`` may delete them later (only in
+    a store of the current format: an older manifest is left as it is)."""
+    manifest = read_manifest(out)
+    if manifest.get(MARKER) != STORE_FORMAT:
+        return
+    listed = list(manifest.get(REPORT_FILES, []))
+    listed += [name for name in relative_report_files(out, paths) if name not in listed]
+    manifest[REPORT_FILES] = listed
+    write_json(Path(out) / MANIFEST, manifest, indent=1)
+
+
+# -- chunk files -------------------------------------------------------------------------------
+
+
+def chunk_identity(digest: str, cell: int, start: int, stop: int, columns: list[str]) -> dict:
+    """What a chunk file says about itself (the parquet key-value metadata ``fomc_chunk``)."""
+    return {"digest": digest, "cell": cell, "start": start, "stop": stop, "columns": columns}
+
+
+def chunk_problem(path: Path, digest: str, cell: int, start: int, stop: int,
+                  controllers: list[str]) -> str | None:  # fmt: skip
+    """Why the file at ``path`` is not chunk (cell, start..stop) of the study with ``digest`` run
+    with ``controllers`` (None: it is, and may be reused)."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+        frame = table.to_pandas()
+    except OSError as error:
+        if error.errno is not None:
+            raise  # the system's error (a disk, a permission), not a bad file: stop with it
+        return f"not a readable parquet file ({_first_line(error)})"
+    except Exception as error:  # ArrowInvalid and kin
+        return f"not a readable parquet file ({_first_line(error)})"
+    raw = (table.schema.metadata or {}).get(CHUNK_METADATA)
+    try:
+        identity = json.loads(raw) if raw is not None else None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        identity = None
+    if not isinstance(identity, dict):
+        return "no fomc chunk identity (written by an older fomc, or not by fomc)"
+    if identity.get("digest") != digest:
+        return f"a chunk of another study (digest {identity.get('digest')}, this is {digest})"
+    if [identity.get(k) for k in ("cell", "start", "stop")] != [cell, start, stop]:
+        return (f"chunk cell {identity.get('cell')} trajectories {identity.get('start')}.."
+                f"{identity.get('stop')}, expected cell {cell} trajectories {start}..{stop}")
+    if list(frame.columns) != identity.get("columns"):
+        return "its columns are not those fomc wrote"
+    expected_rows = (stop - start) * len(controllers)
+    if len(frame) != expected_rows:
+        return f"{len(frame)} rows, expected {expected_rows}"
+    if not (frame["cell"] == cell).all():
+        return f"rows of another cell than {cell}"
+    wanted = np.arange(start, stop)
+    for controller in controllers:
+        rows = frame.loc[frame["controller"] == controller, "trajectory"].to_numpy()
+        if not np.array_equal(np.sort(rows), wanted):
+            return f"controller {controller!r} lacks trajectories of {start}..{stop}"
+    if set(frame["controller"]) != set(controllers):
+        return f"controllers {sorted(set(frame['controller']))}, expected {sorted(controllers)}"
+    return None

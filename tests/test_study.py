@@ -191,6 +191,7 @@ def _record_run_loop(monkeypatch) -> list[dict]:
     """Wrap ``fomc.closed_loop.run_loop`` (what a study calls for every chunk and controller) to
     record what each call received; return the list the calls are appended to."""
     import fomc.closed_loop
+    import fomc.orbits.search  # noqa: F401  (binds its own run_loop first: its calls are not ours)
 
     calls, original = [], fomc.closed_loop.run_loop
 

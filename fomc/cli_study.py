@@ -151,9 +151,10 @@ def run_run(args: argparse.Namespace) -> int:
         if cluster is None
         else f"the workers' kernels {summary.kernel_seconds:.1f} s in all (per worker"
     )
+    speed = f", {kernels}, {summary.rate:.3g} trajectory-steps/s)" if summary.chunks_run else (
+        ": every chunk reused, nothing computed")  # fmt: skip
     print(
         f"wrote {out / 'trajectories.parquet'}: {summary.rows} rows ({summary.chunks_run} chunks "
-        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s, {kernels}, "
-        f"{summary.rate:.3g} trajectory-steps/s)"
+        f"run, {summary.chunks_reused} reused) in {summary.seconds:.1f} s{speed}"
     )
     return 0

@@ -40,9 +40,7 @@ def in_process(tmp_path_factory):
 
 def test_cluster_table_is_identical_to_in_process(cluster, in_process, tmp_path):
     run_study(study_from_mapping(STUDY), tmp_path, cluster=cluster)
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True
-    )
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True)
     assert {"kind": "dask", "local": True}.items() <= cluster.describe().items()
 
 
@@ -72,9 +70,7 @@ def test_a_killed_worker_loses_nothing(cluster, in_process, tmp_path):
 
     study = study_from_mapping(STUDY)
     run_study(study, tmp_path, cluster=cluster, progress=_Hook(1, kill))
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True
-    )
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True)
     files = sorted(p.name for p in (tmp_path / "chunks").glob("*.parquet"))
     assert files == sorted(chunk.file_name for chunk in plan(study))
     deadline = time.monotonic() + 60  # the nanny restarts the killed worker
@@ -95,9 +91,7 @@ def test_an_interrupted_client_resumes_against_the_cluster(cluster, in_process, 
     assert 3 <= len(written) < len(plan(study_from_mapping(STUDY)))
     summary = run_study(study_from_mapping(STUDY), tmp_path, cluster=cluster, resume=True)
     assert summary.chunks_reused == len(written)
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True
-    )
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / TABLE), in_process, check_exact=True)
 
 
 def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():

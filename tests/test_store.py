@@ -219,8 +219,12 @@ def test_force_deletes_only_the_files_fomc_wrote(tmp_path, study_file):
     manifest = json.loads((out / "manifest.json").read_text())
     assert "report.md" in manifest["report_files"]
     assert any(name.startswith("figures/") for name in manifest["report_files"])
-    theirs = {out / "notes.md": "mine", out / "chunks" / "mine.parquet": "not fomc's",
-              out / "chunks" / "notes.txt": "keep", out / "figures" / "my_plot.png": "png"}
+    theirs = {
+        out / "notes.md": "mine",
+        out / "chunks" / "mine.parquet": "not fomc's",
+        out / "chunks" / "notes.txt": "keep",
+        out / "figures" / "my_plot.png": "png",
+    }
     for path, text in theirs.items():
         path.write_text(text)
     old_figure = out / "figures" / "convergence_time_ecdf.png"
@@ -366,9 +370,7 @@ def test_an_os_error_is_one_line_and_a_bug_stays_a_traceback(monkeypatch, capsys
 
     monkeypatch.setattr(cli_study, "run_validate", denied)
     assert main(["validate", str(study_file)]) == 2
-    assert _one_error_line(capsys) == (
-        "fomc: error: /somewhere/manifest.json: Permission denied"
-    )
+    assert _one_error_line(capsys) == ("fomc: error: /somewhere/manifest.json: Permission denied")
 
     def bug(_):
         raise ZeroDivisionError("a bug")

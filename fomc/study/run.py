@@ -381,8 +381,10 @@ def run_study(
     out.mkdir(parents=True, exist_ok=True)
     stale = store.remove_stale_temporaries(out)
     if stale:
-        say(f"removed {len(stale)} temporary file(s) left by an interrupted write: "
-            f"{', '.join(p.name for p in stale[:3])}{' ...' if len(stale) > 3 else ''}")
+        say(
+            f"removed {len(stale)} temporary file(s) left by an interrupted write: "
+            f"{', '.join(p.name for p in stale[:3])}{' ...' if len(stale) > 3 else ''}"
+        )
     if force and previous is not None:
         removed = store.discard(out, previous)
         say(f"--force: removed the {len(removed)} file(s) the previous run wrote in {out}")

@@ -202,8 +202,11 @@ def open_for_writing(out: str | Path) -> dict | None:
         raise StoreError(out, "holds files and no fomc manifest.json: fomc writes only into an "
                          "empty folder or a results store of its own",
                          "another --out, or an empty folder")  # fmt: skip
-    manifest = read_json(out / MANIFEST, "fomc manifest",
-                         "another --out; fomc cannot tell which files in this folder it wrote")
+    manifest = read_json(
+        out / MANIFEST,
+        "fomc manifest",
+        "another --out; fomc cannot tell which files in this folder it wrote",
+    )
     if store_format(manifest) is None:
         raise StoreError(out / MANIFEST, "not a fomc results store's manifest: fomc writes only "
                          "into an empty folder or a results store of its own",
@@ -308,8 +311,10 @@ def chunk_problem(path: Path, digest: str, cell: int, start: int, stop: int,
     if identity.get("digest") != digest:
         return f"a chunk of another study (digest {identity.get('digest')}, this is {digest})"
     if [identity.get(k) for k in ("cell", "start", "stop")] != [cell, start, stop]:
-        return (f"chunk cell {identity.get('cell')} trajectories {identity.get('start')}.."
-                f"{identity.get('stop')}, expected cell {cell} trajectories {start}..{stop}")
+        return (
+            f"chunk cell {identity.get('cell')} trajectories {identity.get('start')}.."
+            f"{identity.get('stop')}, expected cell {cell} trajectories {start}..{stop}"
+        )
     if list(frame.columns) != identity.get("columns"):
         return "its columns are not those fomc wrote"
     expected_rows = (stop - start) * len(controllers)

@@ -78,14 +78,21 @@ def run_regress(args: argparse.Namespace) -> int:
 def _build_report(store: Path, **options) -> list[Path]:
     """The report of the finished study in ``store``, its files listed in the manifest (so that
     ``--force`` may delete them). The manifest and the table are checked first: a missing or
-    corrupted one is a one-line error, not a traceback from deep in the report."""
+    corrupted one is a one-line error, not a traceback from deep in the report. Only files the
+    build created or changed are listed: a figure of the user's that it merely found is not."""
     from fomc.report.render import build
     from fomc.study.store import read_manifest, read_table, record_report
 
     read_manifest(store)
     read_table(store)
+
+    def state(path: Path):
+        info = path.stat()
+        return info.st_ino, info.st_mtime_ns, info.st_size
+
+    before = {path: state(path) for path in Path(store).rglob("*") if path.is_file()}
     written = build(store, **options)
-    record_report(store, written)
+    record_report(store, [p for p in written if p.is_file() and before.get(p) != state(p)])
     return written
 
 

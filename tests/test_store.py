@@ -239,6 +239,10 @@ def test_force_deletes_only_the_files_fomc_wrote(tmp_path, study_file):
     assert chunks == ["cell0000_traj00000000.parquet", "cell0000_traj00000002.parquet"]
     assert not old_figure.exists()  # fomc's own figure of the old run went with it
     assert json.loads((out / "manifest.json").read_text())["report_files"] == []
+    # a report rebuilt beside the user's figure does not claim it
+    assert main(["report", str(out)]) == 0
+    assert "figures/my_plot.png" not in json.loads((out / "manifest.json").read_text())[
+        "report_files"]  # fmt: skip
 
 
 def test_stale_temporary_files_are_removed_at_start(store):

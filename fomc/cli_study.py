@@ -136,6 +136,9 @@ def run_run(args: argparse.Namespace) -> int:
     cluster = None
     if args.scheduler is not None or args.workers is not None:
         from fomc.study.dask_cluster import Cluster
+        from fomc.study.store import open_for_writing
+
+        open_for_writing(out)  # a folder fomc may not write is refused before a cluster starts
 
         cluster = Cluster.connect(args.scheduler) if args.scheduler else Cluster.local(args.workers)
     try:

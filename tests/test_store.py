@@ -355,10 +355,11 @@ def test_a_file_system_problem_is_one_line_exit_2_and_leaves_no_temporary(
 
         monkeypatch.setattr(pathlib.Path, "write_text", full_disk)
     elif where == "a read-only folder":
-        if os.geteuid() == 0:
-            pytest.skip("root writes into read-only folders: nothing to refuse")
         out.mkdir()
         out.chmod(0o500)
+        if os.geteuid() == 0:  # root writes anyway: let the permission check see what a user would
+            real_access = os.access
+            monkeypatch.setattr(os, "access", lambda p, mode: real_access(p, mode) and p != out)
     assert main(["run", str(study_file), "--out", str(out), "--quiet", "--no-report"]) == 2
     line = _one_error_line(capsys)
     if where.startswith("ENOSPC"):

@@ -170,6 +170,24 @@ def test_a_complete_store_is_reused_not_recomputed(store, reference):
     pd.testing.assert_frame_equal(pd.read_parquet(store / TABLE), reference[1], check_exact=True)
 
 
+def test_a_finished_store_without_its_chunk_files_reuses_its_table(store, reference):
+    """As in a clone of committed results (chunks/ is not committed): the finished table of the
+    same study is reused; a table that is not whole is not, and the chunks are computed."""
+    for path in (store / "chunks").iterdir():
+        path.unlink()
+    said = []
+    summary = run_study(study_from_mapping(SMALL), store, say=said.append)
+    assert summary.chunks_run == 0
+    assert _lines(said, "found its table (3 rows) and 0 of 3 chunk files: reusing the table")
+    pd.testing.assert_frame_equal(pd.read_parquet(store / TABLE), reference[1], check_exact=True)
+    partial = pd.read_parquet(store / TABLE).iloc[:2]
+    partial.to_parquet(store / TABLE, index=False)  # a table that is not the whole study
+    said.clear()
+    summary = run_study(study_from_mapping(SMALL), store, say=said.append)
+    assert summary.chunks_run == 3 and _lines(said, "found 0 of 3 chunks complete")
+    pd.testing.assert_frame_equal(pd.read_parquet(store / TABLE), reference[1], check_exact=True)
+
+
 def test_a_failing_orbit_search_leaves_nothing_written(tmp_path, monkeypatch, store):
     """A cell that cannot be prepared (here: the orbit search refuses the rule) stops the run
     before any folder or file is made, and leaves an existing store byte for byte as it was."""
@@ -261,6 +279,7 @@ def test_stale_temporary_files_are_removed_at_start(store):
 
 def test_corrupted_foreign_and_misplaced_chunks_are_named_and_recomputed(store, reference,
                                                                          tmp_path):  # fmt: skip
+    (store / TABLE).unlink()  # as after an interrupted run: the chunks are all there is
     chunks = store / "chunks"
     names = [c.file_name for c in plan(study_from_mapping(SMALL))]
     truncated = chunks / names[0]

@@ -9,7 +9,7 @@ ownership marker and checks: :mod:`fomc.study.store`):
   one cell, every controller), written to a temporary name and renamed, so that a file that
   exists is complete whatever happens to the process, and labelled with the chunk it is;
 - ``trajectories.parquet``: every chunk gathered in plan order (one row per trajectory and
-  controller), written the same way at the end;
+  controller), written the same way at the end, labelled with the study's digest;
 - ``samples.parquet``: decimated time series of the first ``engine.samples`` trajectories of each
   cell and of those listed in ``engine.keep``, for the report's figures.
 
@@ -23,6 +23,8 @@ foreign file is named and recomputed; a store of a different study, of another s
 written by another fomc version is refused; ``--force`` starts over); the table it gathers is
 the one an uninterrupted run writes, bit for bit, because a trajectory depends on (seed, cell,
 index) alone and the engine's result for a trajectory does not depend on the batch it runs in.
+A finished store whose chunk files are gone (they are not committed) but whose table is the
+whole table of the same study is reused as it is.
 
 Everything that can fail before the first result (the folder checks, each cell's orbit search
 and memory) is done before anything is written, so a refused or failed start leaves no half
@@ -278,22 +280,23 @@ def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> Non
         )  # fmt: skip
 
 
-def _reusable_chunks(study: Study, chunk_plan: list[Chunk], chunks_dir: Path, say) -> set[str]:
-    """The planned chunk files that read back as the chunk of this study they should be; each
-    other one that exists is named in a line (it is recomputed)."""
+def _reusable_chunks(study: Study, chunk_plan: list[Chunk], chunks_dir: Path) -> tuple[set, list]:
+    """The planned chunk files that read back as the chunk of this study they should be, and a
+    line for each other one that exists (it is recomputed)."""
     controllers = list(study.cells[0].controllers)
-    reusable = set()
+    reusable, rejected = set(), []
     for chunk in chunk_plan:
         path = chunks_dir / chunk.file_name
         if not path.exists():
             continue
-        problem = store.chunk_problem(path, study.digest, chunk.cell, chunk.start, chunk.stop,
-                                      controllers)  # fmt: skip
+        problem = store.chunk_problem(
+            path, study.digest, chunk.cell, chunk.start, chunk.stop, controllers
+        )
         if problem is None:
             reusable.add(chunk.file_name)
         else:
-            say(f"{path}: {problem}: recomputing it")
-    return reusable
+            rejected.append(f"{path}: {problem}: recomputing it")
+    return reusable, rejected
 
 
 def _continuing_line(out: Path, found: int, planned: int) -> str:
@@ -388,10 +391,24 @@ def run_study(
     if force and previous is not None:
         removed = store.discard(out, previous)
         say(f"--force: removed the {len(removed)} file(s) the previous run wrote in {out}")
-    done = set()
+    done, table = set(), None
     if continuing:
-        done = _reusable_chunks(study, chunk_plan, chunks_dir, say)
-        say(_continuing_line(out, len(done), len(chunk_plan)) + " (--force starts over)")
+        done, rejected = _reusable_chunks(study, chunk_plan, chunks_dir)
+        if len(done) < len(chunk_plan) and previous.get("finished") is not None:
+            # the chunk files are gone (they are not committed) but the finished table is here
+            table = store.complete_table(
+                out / TABLE, study.digest, study.trajectories, [c.index for c in study.cells],
+                list(study.cells[0].controllers),
+            )  # fmt: skip
+        if table is not None:
+            say(f"{out} holds a finished run of this study: found its table ({len(table)} rows) "
+                f"and {len(done)} of {len(chunk_plan)} chunk files: reusing the table "
+                "(--force starts over)")  # fmt: skip
+            done = {chunk.file_name for chunk in chunk_plan}
+        else:
+            for line in rejected:
+                say(line)
+            say(_continuing_line(out, len(done), len(chunk_plan)) + " (--force starts over)")
     write_json(manifest_path, manifest, indent=1)
     chunks_dir.mkdir(exist_ok=True)
 
@@ -427,8 +444,10 @@ def run_study(
         progress.finish()
 
     # 4. the table and the sample series
-    table = _gather(study, [chunks_dir / chunk.file_name for chunk in chunk_plan])
-    store.write_parquet(table, out / TABLE)
+    if table is None:
+        table = _gather(study, [chunks_dir / chunk.file_name for chunk in chunk_plan])
+        label = {"digest": study.digest, "rows": len(table)}
+        store.write_parquet(table, out / TABLE, label, key=store.TABLE_METADATA)
     # a finished run of the same study left its sample series: they are the same, keep them
     samples_kept = continuing and previous.get("finished") is not None and (
         out / SAMPLES).is_file() and store.readable_parquet(out / SAMPLES)  # fmt: skip

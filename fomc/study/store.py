@@ -4,7 +4,7 @@ Layout of a store (a folder; ``fomc run`` defaults to ``runs/<study name>/``)::
 
     manifest.json                           {"fomc_store": 1, ...}: the marker, the study, the plan
     chunks/cellCCCC_trajTTTTTTTT.parquet    one per chunk of the plan
-    trajectories.parquet                    every chunk, gathered
+    trajectories.parquet                    every chunk, gathered (labelled "fomc_table")
     samples.parquet                         decimated time series for the report's figures
     report.md, report.html, *.csv, figures/ the report (the files are listed in the manifest)
 
@@ -43,6 +43,7 @@ TABLE = "trajectories.parquet"
 SAMPLES = "samples.parquet"
 CHUNKS = "chunks"
 CHUNK_METADATA = b"fomc_chunk"
+TABLE_METADATA = b"fomc_table"
 REPORT_FILES = "report_files"  # manifest key: the report's files, relative to the store
 
 _TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
@@ -66,16 +67,18 @@ def short_path(path: str | Path, limit: int = 200) -> str:
 # -- writing -----------------------------------------------------------------------------------
 
 
-def write_parquet(frame, path: str | Path, metadata: dict | None = None) -> Path:
-    """``frame`` (no index) as parquet, atomically, with ``metadata`` as JSON under the key
-    ``fomc_chunk`` of the file's key-value metadata when given."""
+def write_parquet(
+    frame, path: str | Path, metadata: dict | None = None, key: bytes = CHUNK_METADATA
+) -> Path:
+    """``frame`` (no index) as parquet, atomically, with ``metadata`` as JSON under ``key``
+    (``fomc_chunk`` or ``fomc_table``) of the file's key-value metadata when given."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.Table.from_pandas(frame, preserve_index=False)
     if metadata is not None:
         table = table.replace_schema_metadata(
-            {**(table.schema.metadata or {}), CHUNK_METADATA: json.dumps(metadata).encode()}
+            {**(table.schema.metadata or {}), key: json.dumps(metadata).encode()}
         )
     return write_atomic(path, lambda temporary: pq.write_table(table, temporary))
 
@@ -277,6 +280,50 @@ def record_report(out: Path, paths: Iterable[Path]) -> None:
     write_json(Path(out) / MANIFEST, manifest, indent=1)
 
 
+def _read_labelled(path: Path, key: bytes):
+    """(DataFrame, the JSON label under ``key`` or None) of a parquet file, or (why it cannot be
+    read, None)."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path)
+        frame = table.to_pandas()
+    except OSError as error:
+        if error.errno is not None:
+            raise  # the system's error (a disk, a permission), not a bad file: stop with it
+        return f"not a readable parquet file ({_first_line(error)})", None
+    except Exception as error:  # ArrowInvalid and kin
+        return f"not a readable parquet file ({_first_line(error)})", None
+    raw = (table.schema.metadata or {}).get(key)
+    try:
+        label = json.loads(raw) if raw is not None else None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        label = None
+    return frame, label
+
+
+def complete_table(path: Path, digest: str, trajectories: int, cells: list[int],
+                   controllers: list[str]):  # fmt: skip
+    """The gathered table at ``path`` if it is the whole table of the study with ``digest``
+    (labelled so by fomc, every cell x controller x trajectory once), else None."""
+    import numpy as np
+
+    if not path.is_file():
+        return None
+    frame, label = _read_labelled(path, TABLE_METADATA)
+    if isinstance(frame, str) or not isinstance(label, dict) or label.get("digest") != digest:
+        return None
+    if len(frame) != trajectories * len(cells) * len(controllers):
+        return None
+    wanted = np.arange(trajectories)
+    for cell in cells:
+        for controller in controllers:
+            rows = frame.loc[(frame["cell"] == cell) & (frame["controller"] == controller)]
+            if not np.array_equal(np.sort(rows["trajectory"].to_numpy()), wanted):
+                return None
+    return frame
+
+
 # -- chunk files -------------------------------------------------------------------------------
 
 
@@ -290,22 +337,10 @@ def chunk_problem(path: Path, digest: str, cell: int, start: int, stop: int,
     """Why the file at ``path`` is not chunk (cell, start..stop) of the study with ``digest`` run
     with ``controllers`` (None: it is, and may be reused)."""
     import numpy as np
-    import pyarrow.parquet as pq
 
-    try:
-        table = pq.read_table(path)
-        frame = table.to_pandas()
-    except OSError as error:
-        if error.errno is not None:
-            raise  # the system's error (a disk, a permission), not a bad file: stop with it
-        return f"not a readable parquet file ({_first_line(error)})"
-    except Exception as error:  # ArrowInvalid and kin
-        return f"not a readable parquet file ({_first_line(error)})"
-    raw = (table.schema.metadata or {}).get(CHUNK_METADATA)
-    try:
-        identity = json.loads(raw) if raw is not None else None
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        identity = None
+    frame, identity = _read_labelled(path, CHUNK_METADATA)
+    if isinstance(frame, str):
+        return frame
     if not isinstance(identity, dict):
         return "no fomc chunk identity (written by an older fomc, or not by fomc)"
     if identity.get("digest") != digest:

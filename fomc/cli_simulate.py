@@ -97,9 +97,7 @@ def configure(commands) -> None:
         default="full",
         help="engine memory: full (default), compressed (tolerance 1e-10) or compressed:TOLERANCE",
     )
-    simulate.add_argument(
-        "--out", type=Path, help="output folder (default runs/simulate/SYSTEM)"
-    )
+    simulate.add_argument("--out", type=Path, help="output folder (default runs/simulate/SYSTEM)")
     simulate.add_argument("--no-plot", action="store_true", help="skip the figures")
     simulate.add_argument(
         "--from", dest="from_store", type=Path,

@@ -306,8 +306,6 @@ def complete_table(path: Path, digest: str, trajectories: int, cells: list[int],
                    controllers: list[str]):  # fmt: skip
     """The gathered table at ``path`` if it is the whole table of the study with ``digest``
     (labelled so by fomc, every cell x controller x trajectory once), else None."""
-    import numpy as np
-
     if not path.is_file():
         return None
     frame, label = _read_labelled(path, TABLE_METADATA)
@@ -315,12 +313,14 @@ def complete_table(path: Path, digest: str, trajectories: int, cells: list[int],
         return None
     if len(frame) != trajectories * len(cells) * len(controllers):
         return None
-    wanted = np.arange(trajectories)
-    for cell in cells:
-        for controller in controllers:
-            rows = frame.loc[(frame["cell"] == cell) & (frame["controller"] == controller)]
-            if not np.array_equal(np.sort(rows["trajectory"].to_numpy()), wanted):
-                return None
+    # that many rows, each (cell, controller, trajectory) of the study at most once: all of them
+    inside = (
+        frame["cell"].isin(cells).all()
+        and frame["controller"].isin(controllers).all()
+        and frame["trajectory"].between(0, trajectories - 1).all()
+    )
+    if not inside or frame.duplicated(["cell", "controller", "trajectory"]).any():
+        return None
     return frame
 
 

@@ -304,6 +304,10 @@ def _damage(store: Path, how: str) -> None:
         path.write_bytes(path.read_bytes()[:200])
     elif how == "manifest not an object":
         (store / "manifest.json").write_text("[1, 2]\n")
+    elif how == "manifest without its cells":
+        manifest = json.loads((store / "manifest.json").read_text())
+        del manifest["cells"]
+        (store / "manifest.json").write_text(json.dumps(manifest))
     elif how == "missing manifest":
         (store / "manifest.json").unlink()
     elif how == "truncated table":
@@ -316,6 +320,8 @@ def _damage(store: Path, how: str) -> None:
     ("run", "manifest not an object"),
     ("report", "truncated manifest"),
     ("report", "missing manifest"),
+    ("report", "manifest without its cells"),
+    ("simulate", "manifest without its cells"),
     ("report", "truncated table"),
     ("simulate", "truncated manifest"),
     ("simulate", "missing manifest"),

@@ -265,7 +265,8 @@ def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> Non
             field, str(out), f"a results store of format {store.STORE_FORMAT} to continue: this "
             f"one is of format {written} (written by an older fomc); start over with --force",
         )  # fmt: skip
-    version = (previous.get("versions") or {}).get("fomc")
+    versions = previous.get("versions")
+    version = versions.get("fomc") if isinstance(versions, dict) else None
     if version != fomc.__version__:
         raise FomcInputError(
             field, str(out), f"a store written by this fomc version to continue: it was written "
@@ -377,7 +378,7 @@ def run_study(
         "cells": cells,
         "chunks": [chunk.file_name for chunk in chunk_plan],
         # the report's files survive a resume (they are fomc's, for --force to delete)
-        store.REPORT_FILES: list(previous.get(store.REPORT_FILES, [])) if continuing else [],
+        store.REPORT_FILES: store.listed(previous, store.REPORT_FILES) if continuing else [],
     }
 
     # 2. the store: stale temporaries out, the previous run's files out on --force, the manifest

@@ -113,6 +113,13 @@ def read_manifest(store: str | Path) -> dict:
     if store_format(manifest) is None:
         raise StoreError(store / MANIFEST, "not the manifest of a fomc results store",
                          "a study's results folder, written by fomc run")  # fmt: skip
+    cells = manifest.get("cells")
+    missing = sorted(_LEGACY_KEYS - manifest.keys())
+    if missing or not isinstance(cells, list) or not cells or not all(
+            isinstance(cell, dict) for cell in cells):  # fmt: skip
+        raise StoreError(store / MANIFEST, "a fomc manifest without " + (
+            ", ".join(missing) if missing else "its cells") + " (edited or damaged)",
+            "a study's results folder, written by fomc run")  # fmt: skip
     return manifest
 
 
@@ -230,6 +237,12 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
     return removed
 
 
+def listed(manifest: dict, key: str) -> list[str]:
+    """The names a manifest lists under ``key`` (a list of strings; anything else lists none)."""
+    value = manifest.get(key)
+    return [name for name in value if isinstance(name, str)] if isinstance(value, list) else []
+
+
 def _inside(out: Path, relative: str) -> Path | None:
     """``out / relative`` if it stays inside ``out`` (a manifest's list is not trusted further)."""
     candidate = Path(relative)
@@ -241,10 +254,9 @@ def _inside(out: Path, relative: str) -> Path | None:
 def files_written(out: Path, manifest: dict) -> list[Path]:
     """The files a store's manifest says fomc wrote (the planned chunks, the table, the samples,
     the listed report files), those that exist."""
-    names = [f"{CHUNKS}/{name}" for name in manifest.get("chunks", []) if isinstance(name, str)
-             and "/" not in name]  # fmt: skip
+    names = [f"{CHUNKS}/{name}" for name in listed(manifest, "chunks") if "/" not in name]
     names += [TABLE, SAMPLES]
-    names += [name for name in manifest.get(REPORT_FILES, []) if isinstance(name, str)]
+    names += listed(manifest, REPORT_FILES)
     paths = [_inside(out, name) for name in names]
     return [path for path in dict.fromkeys(paths) if path is not None and path.is_file()]
 
@@ -274,9 +286,9 @@ def record_report(out: Path, paths: Iterable[Path]) -> None:
     manifest = read_manifest(out)
     if manifest.get(MARKER) != STORE_FORMAT:
         return
-    listed = list(manifest.get(REPORT_FILES, []))
-    listed += [name for name in relative_report_files(out, paths) if name not in listed]
-    manifest[REPORT_FILES] = listed
+    names = listed(manifest, REPORT_FILES)
+    names += [name for name in relative_report_files(out, paths) if name not in names]
+    manifest[REPORT_FILES] = names
     write_json(Path(out) / MANIFEST, manifest, indent=1)
 
 
@@ -314,6 +326,8 @@ def complete_table(path: Path, digest: str, trajectories: int, cells: list[int],
     if len(frame) != trajectories * len(cells) * len(controllers):
         return None
     # that many rows, each (cell, controller, trajectory) of the study at most once: all of them
+    if not {"cell", "controller", "trajectory"} <= set(frame.columns):
+        return None
     inside = (
         frame["cell"].isin(cells).all()
         and frame["controller"].isin(controllers).all()
@@ -352,6 +366,8 @@ def chunk_problem(path: Path, digest: str, cell: int, start: int, stop: int,
         )
     if list(frame.columns) != identity.get("columns"):
         return "its columns are not those fomc wrote"
+    if not {"cell", "controller", "trajectory"} <= set(frame.columns):
+        return "no cell, controller and trajectory columns"
     expected_rows = (stop - start) * len(controllers)
     if len(frame) != expected_rows:
         return f"{len(frame)} rows, expected {expected_rows}"

@@ -45,3 +45,70 @@ def test_batch_split_into_chunks_gives_the_same_numbers(rng):
         for chunk in np.split(initial, [7, 30])
     ]
     assert np.array_equal(whole.y, np.concatenate([part.y for part in parts]))
+
+
+# A one-cell study whose tracking error is to each sampled plant's own orbit (the batched Newton
+# of fomc.orbits.harmonic_balance, run per chunk): its table must not depend on the chunk size.
+OWN_REFERENCE_STUDY = {
+    "study": {"name": "own-reference", "seed": 11, "trajectories": 7},
+    "plant": {"system": "duffing", "alpha": 0.98, "harmonics": 16},
+    "time": {"dt": 0.01, "t_end": "4T", "control_on": "1T"},
+    "uncertainty": {
+        "theta": {"distribution": "uniform", "relative": 0.1},
+        "initial_state": {"distribution": "uniform", "low": [-1.0, -1.0], "high": [1.0, 1.0]},
+    },
+    "controllers": {"adaptive": {"kind": "adaptive"}, "linear": {"kind": "linear"}},
+    "metrics": {"tolerance": 0.05, "steady_window": "1T", "reference": "own"},
+    "engine": {"memory": {"kind": "compressed", "tolerance": 1e-10}, "samples": 0},
+}
+
+
+def test_study_table_with_own_references_is_bitwise_the_same_for_every_chunk_size(tmp_path):
+    import copy
+
+    import pandas as pd
+
+    from fomc.study.config import study_from_mapping
+    from fomc.study.run import TABLE, run_study
+
+    tables = {}
+    for chunk in (7, 1, 3):
+        data = copy.deepcopy(OWN_REFERENCE_STUDY)
+        data["engine"]["chunk"] = chunk
+        out = tmp_path / f"chunk{chunk}"
+        run_study(study_from_mapping(data), out)
+        tables[chunk] = pd.read_parquet(out / TABLE)
+    whole = tables[7]
+    assert whole["reference_found"].all() and whole["steady_state_error"].notna().all()
+    for chunk in (1, 3):
+        pd.testing.assert_frame_equal(tables[chunk], whole, check_exact=True)
+
+
+def test_in_kernel_metrics_with_per_row_references_do_not_depend_on_the_batch():
+    """The observer's reference series is each trajectory's own (a list of orbits): a trajectory's
+    observed values are bitwise the same alone as in the batch."""
+    from conftest import perturbed_duffing_loops
+
+    from fomc import loop_metrics
+    from fomc.closed_loop import run_loop
+    from fomc.controllers.linear import Linear
+    from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
+
+    plant, period, delay_steps, orbit, inputs = perturbed_duffing_loops(
+        4, 3, x0_spread=0.3, theta_spread=0.05, tone=(0.05, 1.5, 0.1), t_end=30.0
+    )
+    own = solve_harmonic_balance_batch(
+        plant, orbit.coefficients[0], period=period, alpha=inputs["alpha"],
+        thetas=inputs["theta"], constants=plant.constants,
+    )  # fmt: skip
+    own[2] = None  # a row without a reference, between rows with one
+    settings = loop_metrics.MetricSettings(0.05, delay_steps)
+    together = run_loop(plant, Linear(), metrics=settings, reference=own, **inputs)
+    for b in range(4):
+        row = {
+            **inputs, "initial_states": inputs["initial_states"][b : b + 1],
+            "theta": inputs["theta"][b : b + 1], "disturbances": inputs["disturbances"][b : b + 1],
+        }  # fmt: skip
+        alone = run_loop(plant, Linear(), metrics=settings, reference=[own[b]], **row)
+        assert np.array_equal(alone.observed[0], together.observed[b]), b
+    assert np.unique(together.observed[:, loop_metrics.NAMES.index("steady_tracking_sq")]).size == 4

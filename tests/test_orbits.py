@@ -136,3 +136,36 @@ def test_batched_harmonic_balance_equals_one_at_a_time():
             np.testing.assert_allclose(orbit.coefficients, alone.coefficients, atol=1e-12)
             assert orbit.residual <= 1e-11 * max(1.0, orbit.amplitude())
     assert found >= 8
+
+
+def test_batched_harmonic_balance_does_not_depend_on_the_batch():
+    """A scenario's orbit is bitwise the same in batches of 1, 3, 7 or all 24 (a study's table
+    must not depend on its chunk size); +-30 % perturbations make some rows fail, which changes
+    which rows are still iterating together."""
+    from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
+
+    plant = get_plant("duffing")
+    period = plant.forcing_period()
+    search = find_orbits(
+        plant, alpha=0.98, period=period, theta=plant.theta, constants=plant.constants,
+        harmonics=16, dt=0.01,
+    )  # fmt: skip
+    rng = np.random.default_rng(5)
+    thetas = plant.theta * (1 + rng.uniform(-0.3, 0.3, (24, plant.m)))
+
+    def solve(rows):
+        return solve_harmonic_balance_batch(
+            plant, search.target.coefficients[0], period=period, alpha=0.98, thetas=rows,
+            constants=plant.constants,
+        )  # fmt: skip
+
+    whole = solve(thetas)
+    assert 0 < sum(orbit is None for orbit in whole) < len(whole) // 2
+    for size in (1, 3, 7):
+        chunks = [thetas[start : start + size] for start in range(0, 24, size)]
+        parts = [orbit for chunk in chunks for orbit in solve(chunk)]
+        for b, (together, alone) in enumerate(zip(whole, parts, strict=True)):
+            assert (together is None) == (alone is None), (size, b)
+            if together is not None:
+                assert np.array_equal(together.coefficients, alone.coefficients), (size, b)
+                assert together.iterations == alone.iterations

@@ -243,6 +243,11 @@ def solve_harmonic_balance_batch(
     the series ``x1_start`` (a neighbouring orbit, typically the nominal plant's): one evaluation
     of the plant's functions and one batched linear solve per Newton step for all of them.
 
+    Each row's orbit is bitwise the same whatever else is in the batch (a study's table must not
+    depend on its chunk size): every product is taken one scenario at a time (:func:`_per_row`,
+    stacked matmul and solve), never as one (B, k) @ (k, P) gemm, whose rounding depends on B
+    (OpenBLAS blocks and kernels by size, NumPy takes gemv for B = 1).
+
     Returns one orbit per row, None where Newton does not converge (the same criteria)."""
     n = plant.n
     harmonics = (x1_start.shape[0] - 1) // 2
@@ -259,11 +264,12 @@ def solve_harmonic_balance_batch(
             plant, np.tile(t, rows.shape[0]), states.reshape(-1, n), constants
         )
         big_f = big_f.reshape(rows.shape[0], points, plant.m)
-        return f.reshape(rows.shape[0], points) + np.einsum("bpm,bm->bp", big_f, thetas[rows])
+        # F^T theta summed over m in a fixed order per row (no einsum path chosen by shape)
+        return f.reshape(rows.shape[0], points) + np.sum(big_f * thetas[rows][:, None, :], axis=2)
 
     def residual_and_states(c: np.ndarray, rows: np.ndarray):
-        states = np.stack([c @ operators[i].T for i in range(n)], axis=-1)
-        return (c @ operators[n].T - drift_of(states, rows)) @ projection.T, states
+        states = np.stack([_per_row(c, operators[i]) for i in range(n)], axis=-1)
+        return _per_row(_per_row(c, operators[n]) - drift_of(states, rows), projection), states
 
     orbits: list[Orbit | None] = [None] * batch
     rows = np.arange(batch)
@@ -321,6 +327,12 @@ def solve_harmonic_balance_batch(
             damping[trying & ~accepted] *= 0.5
         coefficients, residual, states, norm = new_c, new_r, new_s, new_norm  # inf: gives up
     return orbits
+
+
+def _per_row(rows: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``rows @ matrix.T`` for ``rows`` (B, k) and ``matrix`` (P, k), shape (B, P), computed as B
+    separate (1, k) @ (k, P) products: row b of the result depends on row b alone, bit for bit."""
+    return (rows[:, None, :] @ matrix.T)[:, 0, :]
 
 
 def _solve_or_nan(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:

@@ -4,16 +4,23 @@ The definitions are those of :mod:`fomc.metrics` (which computes them from store
 ``fomc simulate``); ``tests/test_loop_metrics.py`` checks that both agree on the same runs:
 
 - periodicity error ||x(t) - x(t - T)||_2 over the plant states (undefined for t < T: counted as
-  above the tolerance), tracking error ||x(t) - x*(t)||_2 to a reference orbit;
+  above the tolerance), tracking error ||x(t) - x*(t)||_2 to a reference orbit; "below the
+  tolerance" is ``error < tolerance`` on the error itself (not its square), as in fomc.metrics;
 - ``*_time``: the first grid time t >= t_on after which the error stays below the tolerance until
   t_end, over at least the last ``dwell`` grid points (NaN otherwise, or if the trajectory
   stopped);
-- ``steady_*``: RMS over the steady window (the last ``steady_steps`` grid points);
+- ``steady_state_error``, ``periodicity_error``: RMS over the steady window (the last
+  ``steady_steps`` grid points, steps n_steps + 1 - steady_steps .. n_steps); ``*_max``: the
+  maximum over the same points. Both skip the points of the window with t < T, where the
+  periodicity error is undefined (NaN if that leaves none). With ``dwell`` = ``steady_steps`` and a
+  window that starts at or after t_on (and T), a time is finite exactly when the maximum is
+  below the tolerance: the maximum is the quantity the convergence rule uses, the RMS is not;
 - ``control_rms``, ``control_peak``: over t >= t_on; ``control_steady_rms`` over the window;
 - ``state_peak``: max |x_i| over the run (how far a trajectory went before it stopped).
 
 Per step the observer reads x(t - T) and u(t) from the history ring, evaluates the reference
-series (one cos, one sin and a recurrence over the harmonics used) and updates ten running values.
+series (one cos, one sin and a recurrence over the harmonics used) and updates thirteen running
+values (:data:`OBSERVED`).
 The parameter row carries a ``metrics`` block ``[tolerance, on_step, steady_start_step,
 has_reference]`` and the reference orbit (:mod:`fomc.orbit_series`).
 """
@@ -33,6 +40,8 @@ OBSERVED = (
     ("steady_periodicity_sq", 0.0),
     ("steady_periodicity_count", 0.0),
     ("steady_tracking_sq", 0.0),
+    ("steady_periodicity_max", 0.0),  # max of the error (not squared) over the steady window
+    ("steady_tracking_max", 0.0),
     ("steady_control_sq", 0.0),
     ("steady_count", 0.0),
     ("control_sq", 0.0),
@@ -71,8 +80,8 @@ def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, referenc
     u_channel = n_state
     (
         periodicity_last, tracking_last, steady_periodicity, steady_periodicity_count,
-        steady_tracking, steady_control, steady_count, control_sq, control_count, control_peak,
-        state_peak_at,
+        steady_tracking, steady_periodicity_max, steady_tracking_max, steady_control, steady_count,
+        control_sq, control_count, control_peak, state_peak_at,
     ) = range(len(NAMES))  # fmt: skip
 
     @ti.func
@@ -95,16 +104,19 @@ def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, referenc
             for i in ti.static(range(n)):
                 tracking_sq += (y[i] - target[i]) ** 2
         u = past_value(past, traj, u_channel, step)
-        limit = tolerance * tolerance
+        # compare the errors, not their squares, with the tolerance: then "converged" and "the
+        # maximum over the steady window is below the tolerance" are one test, to the last bit
+        periodicity = ti.sqrt(periodicity_sq)
+        tracking = ti.sqrt(tracking_sq)
         if step >= first_on:
             above = 1
             if periodicity_defined:
-                if periodicity_sq < limit:
+                if periodicity < tolerance:
                     above = 0
             if above == 1:
                 observed[traj, periodicity_last] = step
             if has_reference:
-                if tracking_sq >= limit:
+                if tracking >= tolerance:  # (a NaN state has stopped the trajectory)
                     observed[traj, tracking_last] = step
             observed[traj, control_sq] += u * u
             observed[traj, control_count] += 1.0
@@ -114,7 +126,11 @@ def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, referenc
             if periodicity_defined:
                 observed[traj, steady_periodicity] += periodicity_sq
                 observed[traj, steady_periodicity_count] += 1.0
+                largest = observed[traj, steady_periodicity_max]
+                observed[traj, steady_periodicity_max] = ti.max(largest, periodicity)
             observed[traj, steady_tracking] += tracking_sq
+            largest_tracking = observed[traj, steady_tracking_max]
+            observed[traj, steady_tracking_max] = ti.max(largest_tracking, tracking)
             observed[traj, steady_control] += u * u
             observed[traj, steady_count] += 1.0
         state_peak = observed[traj, state_peak_at]
@@ -134,11 +150,16 @@ def _convergence_time(last_above, first_on: int, n_steps: int, dt: float, dwell:
 def summarize(
     solution, *, dt: float, first_on: int, has_reference, dwell: int = 1
 ) -> dict[str, np.ndarray]:
-    """Per-trajectory metrics (arrays of shape (B,)) from a run's observed values; NaN for every
-    trajectory that did not reach the final time. ``has_reference``: whether the tracking error
-    had a reference, for all (bool) or per trajectory ((B,) bool); NaN where it had none.
-    ``dwell``: grid points the error must stay below the tolerance at the end to count as
-    converged (the steady window in a study)."""
+    """Per-trajectory metrics (arrays of shape (B,)) from a run's observed values, named as in a
+    study's table: ``periodicity_time``, ``periodicity_error`` (RMS), ``periodicity_error_max``,
+    ``control_rms``, ``control_peak``, ``control_steady_rms``, ``state_peak`` and, where a
+    trajectory has a reference, ``convergence_time``, ``steady_state_error`` (RMS),
+    ``steady_state_error_max`` (times in s from t = 0; see the module docstring).
+
+    NaN for every trajectory that did not reach the final time (``state_peak`` excepted).
+    ``has_reference``: whether the tracking error had a reference, for all (bool) or per
+    trajectory ((B,) bool); NaN where it had none. ``dwell``: grid points the error must stay
+    below the tolerance at the end to count as converged (the steady window in a study)."""
     values = {name: solution.observed[:, index] for index, name in enumerate(NAMES)}
     done = solution.status == 0
     n_steps = solution.n_steps
@@ -154,6 +175,9 @@ def summarize(
         "periodicity_error": rms(
             values["steady_periodicity_sq"], values["steady_periodicity_count"]
         ),
+        "periodicity_error_max": np.where(
+            values["steady_periodicity_count"] > 0, values["steady_periodicity_max"], np.nan
+        ),
         "control_rms": rms(values["control_sq"], values["control_count"]),
         "control_peak": np.where(values["control_count"] > 0, values["control_peak"], np.nan),
         "control_steady_rms": rms(values["steady_control_sq"], values["steady_count"]),
@@ -167,6 +191,9 @@ def summarize(
         )
         out["steady_state_error"] = np.where(
             referenced, rms(values["steady_tracking_sq"], values["steady_count"]), np.nan
+        )
+        out["steady_state_error_max"] = np.where(
+            referenced & (values["steady_count"] > 0), values["steady_tracking_max"], np.nan
         )
     for name in out:
         out[name] = np.where(done, out[name], np.nan)

@@ -95,21 +95,37 @@ class SimulationResult:
             self.orbits.table(),
             "",
             f"{'controller':10s} {'status':8s} {'t_conv(delay)':>13s} {'t_conv(UPO)':>11s} "
-            f"{'rms(delay)':>10s} {'rms(UPO)':>9s} {'rms u':>8s} {'peak u':>8s} {'k_hat':>7s}",
+            f"{'rms(delay)':>10s} {'max(delay)':>10s} {'rms(UPO)':>9s} {'max(UPO)':>9s} "
+            f"{'rms u':>8s} {'peak u':>8s} {'k_hat':>7s}",
         ]
+        missing = []
         for name, m in self.metrics.items():
             lines.append(
-                f"{name:10s} {m['status']:8s} {m['delay_error_convergence_after_on']:13.3g} "
-                f"{m.get('tracking_convergence_after_on', math.nan):11.3g} "
-                f"{m['delay_error_steady_rms']:10.3g} "
+                f"{name:10s} {m['status']:8s} {_time(m['delay_error_convergence_after_on']):>13s} "
+                f"{_time(m.get('tracking_convergence_after_on', math.nan)):>11s} "
+                f"{m['delay_error_steady_rms']:10.3g} {m['periodicity_error_max']:10.3g} "
                 f"{m.get('tracking_steady_rms', math.nan):9.3g} "
+                f"{m.get('steady_state_error_max', math.nan):9.3g} "
                 f"{m['u_rms']:8.3g} {m['u_peak']:8.3g} {m.get('k_hat_final', math.nan):7.3g}"
             )
+            for label, key in (("(delay)", "periodicity_time_missing_reason"),
+                               ("(UPO)", "convergence_time_missing_reason")):  # fmt: skip
+                if m.get(key):
+                    missing.append(f"{name} t_conv{label}: none: {m[key]}")
         lines.append(
             f"(convergence times in s after switch-on at t_on = {r['t_on']:g} s, tolerance "
-            f"{self.config.tolerance:g}; RMS over the last {self.config.steady_periods} periods)"
+            f"{self.config.tolerance:g}: the error below it from then on and over the whole "
+            f"steady window, the last {self.config.steady_periods} periods; rms and max over "
+            "that window)"
         )
+        lines.extend(missing)
         return "\n".join(lines)
+
+
+def _time(seconds: float) -> str:
+    """A convergence time for the summary table: ``none`` where there is none (the reason is
+    printed below the table)."""
+    return "none" if math.isnan(seconds) else f"{seconds:.3g}"
 
 
 def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
@@ -238,6 +254,7 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
         "status": describe(int(solution.status[0])),
         "steps_completed": int(solution.steps_completed[0]),
     }
+    stopped_at = None if solution.ok[0] else float(solution.steps_completed[0] * solution.dt)
     out.update(
         trajectory_metrics(
             solution.t,
@@ -248,6 +265,7 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
             t_on=settings.t_on,
             tolerance=config.tolerance,
             steady_periods=config.steady_periods,
+            stopped_at=stopped_at,
         )
     )
     names = list(solution.state_names)

@@ -1,6 +1,8 @@
 """The figures of ``fomc simulate``, mirroring the paper's: states with the UPO dashed, u and S,
 k_hat, the tracking errors e1, e2 of every controller, and (not in the paper) both errors on a log
-scale, which is where convergence and steady state can be read."""
+scale, which is where convergence and steady state can be read. A figure (or panel) is drawn only
+when some controller has data for it: no k_hat figure without an adaptive controller, no S panel
+without a sliding variable, no tracking errors without a target UPO."""
 
 from pathlib import Path
 
@@ -45,26 +47,32 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
     np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8, ncol=4)
     finish(fig, axes, "states.png")
 
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True)
+    with_surface = [(name, part) for name, part in groups if np.isfinite(part["S"]).any()]
+    fig, axes = plt.subplots(
+        2 if with_surface else 1, 1, figsize=(9, 5.2 if with_surface else 2.9), sharex=True
+    )
+    axes = np.atleast_1d(axes)
     for name, part in groups:
         axes[0].plot(part["t"], part["u"], lw=0.7, color=COLOURS.get(name), label=name)
-        if np.isfinite(part["S"]).any():
-            axes[1].plot(part["t"], part["S"], lw=0.7, color=COLOURS.get(name), label=name)
+    for name, part in with_surface:
+        axes[1].plot(part["t"], part["S"], lw=0.7, color=COLOURS.get(name), label=name)
     axes[0].set_ylabel("u")
-    axes[1].set_ylabel("S")
+    if with_surface:
+        axes[1].set_ylabel("S")
     axes[0].legend(loc="upper right", fontsize=8, ncol=4)
-    finish(fig, axes, "control_and_surface.png")
+    finish(fig, axes, "control_and_surface.png")  # the S panel only where there is an S
 
-    fig, ax = plt.subplots(1, 1, figsize=(9, 3))
-    for name, part in groups:
-        if np.isfinite(part["k_hat"]).any():
+    adaptive = [(name, part) for name, part in groups if np.isfinite(part["k_hat"]).any()]
+    if adaptive:
+        fig, ax = plt.subplots(1, 1, figsize=(9, 3))
+        for name, part in adaptive:
             ax.plot(
                 part["t"], part["k_hat"], lw=0.9, color=COLOURS.get(name), label=f"k_hat ({name})"
             )
-    ax.axhline(r["disturbance_bound"], color="tab:blue", ls="--", lw=0.8, label="true bound k")
-    ax.set_ylabel("k_hat")
-    ax.legend(fontsize=8)
-    finish(fig, ax, "k_hat.png")
+        ax.axhline(r["disturbance_bound"], color="tab:blue", ls="--", lw=0.8, label="true bound k")
+        ax.set_ylabel("k_hat")
+        ax.legend(fontsize=8)
+        finish(fig, ax, "k_hat.png")
 
     if "e1" in frame:
         fig, axes = plt.subplots(plant_n, 1, figsize=(9, 2.6 * plant_n), sharex=True)

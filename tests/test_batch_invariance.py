@@ -1,6 +1,7 @@
 """A trajectory's result is bitwise the same alone and anywhere in a large batch."""
 
 import numpy as np
+import pytest
 
 from fomc.engine import solve
 from fomc.problems import get_problem
@@ -63,7 +64,9 @@ OWN_REFERENCE_STUDY = {
 }
 
 
-def test_study_table_with_own_references_is_bitwise_the_same_for_every_chunk_size(tmp_path):
+@pytest.fixture(scope="module")
+def own_reference_tables(tmp_path_factory):
+    """The study's table for chunk sizes 7 (one chunk), 1 and 3."""
     import copy
 
     import pandas as pd
@@ -75,13 +78,37 @@ def test_study_table_with_own_references_is_bitwise_the_same_for_every_chunk_siz
     for chunk in (7, 1, 3):
         data = copy.deepcopy(OWN_REFERENCE_STUDY)
         data["engine"]["chunk"] = chunk
-        out = tmp_path / f"chunk{chunk}"
+        out = tmp_path_factory.mktemp(f"chunk{chunk}")
         run_study(study_from_mapping(data), out)
         tables[chunk] = pd.read_parquet(out / TABLE)
-    whole = tables[7]
+    return tables
+
+
+def test_study_table_with_own_references_is_bitwise_the_same_for_every_chunk_size(
+    own_reference_tables,
+):
+    import pandas as pd
+
+    whole = own_reference_tables[7]
     assert whole["reference_found"].all() and whole["steady_state_error"].notna().all()
     for chunk in (1, 3):
-        pd.testing.assert_frame_equal(tables[chunk], whole, check_exact=True)
+        pd.testing.assert_frame_equal(own_reference_tables[chunk], whole, check_exact=True)
+
+
+def test_the_table_holds_the_maximum_the_convergence_rule_uses(own_reference_tables):
+    """The steady window (the last T) starts after t_on = T: a row has converged exactly when the
+    maximum of its error over the window is below the tolerance, and max >= RMS."""
+    table = own_reference_tables[7]
+    tolerance = OWN_REFERENCE_STUDY["metrics"]["tolerance"]
+    for time, rms, largest in (
+        ("convergence_time", "steady_state_error", "steady_state_error_max"),
+        ("periodicity_time", "periodicity_error", "periodicity_error_max"),
+    ):
+        converged = table[time].notna().to_numpy()
+        assert np.array_equal(converged, (table[largest] < tolerance).to_numpy()), time
+        assert (table[largest] >= table[rms]).all(), time
+    assert np.array_equal(table["converged"], table["steady_state_error_max"] < tolerance)
+    assert 0 < table["converged"].sum() < len(table)  # both outcomes occur
 
 
 def test_in_kernel_metrics_with_per_row_references_do_not_depend_on_the_batch():

@@ -10,14 +10,17 @@ from fomc.closed_loop import run_loop, switch_on_time
 from fomc.controllers.adaptive import Adaptive
 from fomc.controllers.linear import Linear
 from fomc.engine.status import Status
+from fomc.grid import step_count
 from fomc.metrics import trajectory_metrics
 
 STEADY_PERIODS = 3
 PAIRS = {
     "periodicity_time": "delay_error_convergence_time",
     "periodicity_error": "delay_error_steady_rms",
+    "periodicity_error_max": "periodicity_error_max",
     "convergence_time": "tracking_convergence_time",
     "steady_state_error": "tracking_steady_rms",
+    "steady_state_error_max": "steady_state_error_max",
     "control_rms": "u_rms",
     "control_peak": "u_peak",
     "control_steady_rms": "u_steady_rms",
@@ -61,6 +64,17 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
                 assert got == pytest.approx(expected, abs=1e-9), (online_name, b)
             else:
                 assert got == pytest.approx(expected, rel=1e-9), (online_name, b)
+    # the rule and the maximum are one quantity: with the steady window after t_on (and T),
+    # converged <=> max < tolerance; and a maximum is never below the RMS over the same points
+    n_steps = step_count(inputs["t_end"], inputs["dt"])
+    assert (n_steps + 1 - STEADY_PERIODS * delay_steps) * inputs["dt"] > t_on + period
+    for time, rms, largest in (
+        ("convergence_time", "steady_state_error", "steady_state_error_max"),
+        ("periodicity_time", "periodicity_error", "periodicity_error_max"),
+    ):
+        converged = np.isfinite(online[time])
+        assert np.array_equal(converged, online[largest] < tolerance), time
+        assert (online[largest] >= online[rms]).all() and (online[rms] > 0).all(), time
     # the tolerance matters: with 1e-3 some linear loops never reach the UPO, with 0.05 all do
     # (the adaptive loop settles off the UPO: reports/paper/README.md)
     if controller is Linear:
@@ -96,5 +110,19 @@ def test_a_diverging_trajectory_is_a_row_with_its_status(setup):
         run, dt=inputs["dt"], first_on=loop_metrics.on_step(t_on, inputs["dt"]), has_reference=True
     )
     assert np.isnan(online["convergence_time"][1]) and np.isnan(online["control_rms"][1])
+    for name in ("steady_state_error_max", "periodicity_error_max"):
+        assert np.isnan(online[name][1]) and np.isfinite(online[name][[0, 2]]).all(), name
     assert np.isfinite(online["convergence_time"][[0, 2]]).all()
     assert online["state_peak"][1] > 100.0
+    # the stored-series metrics of the stopped trajectory agree: no metric, and the reason
+    stopped_at = run.steps_completed[1] * run.dt
+    offline = trajectory_metrics(
+        run.t, run.y[1, :, : plant.n], run.aux[1, :, 0], delay_steps=delay_steps,
+        reference=orbit(run.t), t_on=t_on, tolerance=0.05, steady_periods=1,
+        stopped_at=stopped_at,
+    )  # fmt: skip
+    for online_name, offline_name in PAIRS.items():
+        assert np.isnan(offline[offline_name]) and np.isnan(online[online_name][1]), online_name
+    assert offline["convergence_time_missing_reason"] == (
+        f"the trajectory stopped at t = {stopped_at:.6g} s, before the horizon"
+    )

@@ -68,5 +68,67 @@ def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     assert np.all(before["u"] == 0.0) and np.all(before["k_hat"] == 0.1)
     # the linear loop holds the orbit up to the disturbance's effect
     assert linear["tracking_steady_rms"] < 0.1 and linear["matignon_margin_rad"] > 0
+    # a time is there exactly when its reason is not; the rule and the maximum agree
+    for m in metrics["controllers"].values():
+        for time, reason, largest in (
+            ("tracking_convergence_time", "convergence_time_missing_reason",
+             "steady_state_error_max"),
+            ("delay_error_convergence_time", "periodicity_time_missing_reason",
+             "periodicity_error_max"),
+        ):  # fmt: skip
+            assert (m[time] is None) == (m[reason] is not None)
+            if m[time] is not None:
+                assert m[largest] < metrics["scenario"]["tolerance"]
     for name in ["states", "control_and_surface", "k_hat", "tracking_errors", "errors_log"]:
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "error, t_on, dwell, stopped_at, expected",
+    [
+        ([5, 4, 0.01, 3, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01], 0.0, 6, None, None),
+        ([5, 4, 0.01, 3, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01], 0.0, 7,
+         None, "from t = 4 s to the end (6 s), but it must stay below over the whole steady "
+         "window (7 s): the horizon is 1 s too short (t_end >= 10 s)"),
+        ([5, 4, 0.01, 3, 0.01, 0.01, 0.01, 0.01, 0.01, 1.0], 0.0, 1,
+         None, "the error is 1 at the end (t = 9 s), not below the tolerance 0.1"),
+        ([5, 4, 3, 3, 3, 3, 3, 3, 3, 3], 0.0, 1, None, "never below the tolerance 0.1"),
+        ([np.nan] * 10, 0.0, 1, None, "never below the tolerance 0.1"),  # undefined everywhere
+        ([0.01] * 10, 12.0, 1, None, "switches on at t = 12 s, after the horizon"),
+        ([0.01] * 10, 0.0, 1, 6.5, "the trajectory stopped at t = 6.5 s, before the horizon"),
+    ],
+)  # fmt: skip
+def test_a_missing_convergence_time_says_why(error, t_on, dwell, stopped_at, expected):
+    from fomc.metrics import missing_time_reason
+
+    t, error = np.arange(10.0), np.array(error, dtype=float)
+    reason = missing_time_reason(t, error, 0.1, t_on, dwell, stopped_at)
+    if expected is None:
+        assert reason is None and convergence_time(t, error, 0.1, t_on, dwell) == 4.0
+    else:
+        assert expected in reason
+        # a reason exactly when there is no time (a stopped run has no time, whatever its error)
+        assert stopped_at is not None or math.isnan(convergence_time(t, error, 0.1, t_on, dwell))
+
+
+def test_simulate_says_why_a_visibly_converged_loop_has_no_time(tmp_path, capsys):
+    """40 s: the linear loop holds the UPO from about t_on + 1 s, but the steady window (5 T =
+    31 s) does not fit after it. No k_hat figure for a linear controller."""
+    out = tmp_path / "sim"
+    argv = ["simulate", "--controllers", "linear", "--t-end", "40", "--out", str(out)]
+    assert cli.main(argv) == 0
+    printed = capsys.readouterr().out
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)
+    linear = metrics["controllers"]["linear"]
+    assert linear["tracking_convergence_time"] is None  # NaN: no time
+    reason = linear["convergence_time_missing_reason"]
+    assert "below the tolerance 0.05 from t = " in reason and "steady window (31.42 s)" in reason
+    assert f"linear t_conv(UPO): none: {reason}" in printed
+    assert linear["periodicity_time_missing_reason"] is not None
+    # the maximum over the window, beside the RMS, under the table's names
+    assert linear["steady_state_error_max"] >= linear["tracking_steady_rms"] > 0
+    assert linear["periodicity_error_max"] >= linear["delay_error_steady_rms"] > 0
+    assert not (out / "k_hat.png").exists()
+    assert "k_hat.png" not in printed
+    for name in ["states", "control_and_surface", "tracking_errors", "errors_log"]:
         assert (out / f"{name}.png").stat().st_size > 10_000

@@ -184,7 +184,11 @@ def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.Da
             "steady_state_error": metrics.get(
                 "steady_state_error", np.full(solution.batch, np.nan)
             ),
+            "steady_state_error_max": metrics.get(
+                "steady_state_error_max", np.full(solution.batch, np.nan)
+            ),
             "periodicity_error": metrics["periodicity_error"],
+            "periodicity_error_max": metrics["periodicity_error_max"],
             "control_rms": metrics["control_rms"],
             "control_peak": metrics["control_peak"],
             "control_steady_rms": metrics["control_steady_rms"],

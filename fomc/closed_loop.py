@@ -26,7 +26,7 @@ from fomc import loop_metrics
 from fomc import orbit_series as series
 from fomc.controllers.base import Controller
 from fomc.engine.problem import FractionalProblem, past_value
-from fomc.grid import adjusted_step  # noqa: F401  (re-exported: callers import it from here)
+from fomc.grid import adjusted_step  # (also re-exported: callers import it from here)
 from fomc.plants.base import Plant
 
 U_CHANNEL, S_CHANNEL = 0, 1
@@ -133,7 +133,7 @@ class ClosedLoop:
         """One trajectory's parameter row. ``dt`` must already be the adjusted step. A loop that
         observes metrics needs ``metrics`` (:func:`fomc.loop_metrics.block`) and optionally the
         ``reference`` orbit of the tracking error."""
-        delay_steps = round(self.period / dt)
+        _, delay_steps = adjusted_step(self.period, dt)  # round(T / dt): T on the grid
         t_on = switch_on_time(settings, self.plant, self.period)
         u_max = NO_SATURATION if settings.u_max is None else settings.u_max
         values = {

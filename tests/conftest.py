@@ -115,3 +115,10 @@ def perturbed_duffing_loops(batch, seed, *, x0_spread, theta_spread, tone, **ext
         alpha=plant.alpha, dt=dt, period=period, context=context, **extra,
     )  # fmt: skip
     return plant, period, delay_steps, orbit, inputs
+
+
+def same_bits(a, b) -> bool:
+    """Whether two float arrays are bitwise identical: same shape and the same 64-bit pattern in
+    every entry (so NaN equals NaN, and 0.0 differs from -0.0, unlike ``np.array_equal``)."""
+    a, b = np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import same_bits
 
 from fomc.engine import solve
 from fomc.problems import get_problem
@@ -19,9 +20,9 @@ def test_trajectory_is_bitwise_identical_alone_and_in_a_batch_of_300(rng):
     assert together.ok.all()
     for position in (0, 1, 137, batch - 1):
         alone = solve(problem, initial[position], params[position], alpha=0.98, dt=dt, t_end=t_end)
-        # bitwise: array_equal, not allclose
-        assert np.array_equal(alone.y[0], together.y[position]), position
-        assert np.array_equal(alone.final_state[0], together.final_state[position])
+        # bitwise: the bit patterns, not allclose
+        assert same_bits(alone.y[0], together.y[position]), position
+        assert same_bits(alone.final_state[0], together.final_state[position])
     # and the rows really differ from each other (the batch is not one trajectory repeated)
     assert np.unique(together.final_state[:, 0]).size == batch
 
@@ -33,7 +34,7 @@ def test_repeated_runs_are_bitwise_identical(rng):
         solve(problem, initial, problem.default_params, alpha=0.98, dt=0.01, t_end=40.0)
         for _ in range(2)
     ]
-    assert np.array_equal(runs[0].y, runs[1].y)
+    assert same_bits(runs[0].y, runs[1].y)
 
 
 def test_batch_split_into_chunks_gives_the_same_numbers(rng):
@@ -45,7 +46,7 @@ def test_batch_split_into_chunks_gives_the_same_numbers(rng):
         solve(problem, chunk, problem.default_params, **grid)
         for chunk in np.split(initial, [7, 30])
     ]
-    assert np.array_equal(whole.y, np.concatenate([part.y for part in parts]))
+    assert same_bits(whole.y, np.concatenate([part.y for part in parts]))
 
 
 # A one-cell study whose tracking error is to each sampled plant's own orbit (the batched Newton
@@ -137,5 +138,5 @@ def test_in_kernel_metrics_with_per_row_references_do_not_depend_on_the_batch():
             "theta": inputs["theta"][b : b + 1], "disturbances": inputs["disturbances"][b : b + 1],
         }  # fmt: skip
         alone = run_loop(plant, Linear(), metrics=settings, reference=[own[b]], **row)
-        assert np.array_equal(alone.observed[0], together.observed[b]), b
+        assert same_bits(alone.observed[0], together.observed[b]), b
     assert np.unique(together.observed[:, loop_metrics.NAMES.index("steady_tracking_sq")]).size == 4

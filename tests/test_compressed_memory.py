@@ -19,7 +19,7 @@ import numpy as np
 import pymittagleffler
 import pytest
 import taichi as ti
-from conftest import perturbed_duffing_loops
+from conftest import perturbed_duffing_loops, same_bits
 
 from fomc.closed_loop import run_loop, switch_on_time
 from fomc.controllers.adaptive import Adaptive
@@ -171,7 +171,9 @@ def test_summary_metrics_of_a_small_study_are_the_same_under_both_memories(duffi
         for full, compressed in zip(*metrics, strict=True):
             assert full.keys() == compressed.keys()
             for name in full:
-                if name.endswith("convergence_time"):
+                if name.endswith("_missing_reason"):  # a sentence, or None with a time
+                    assert (full[name] is None) == (compressed[name] is None), name
+                elif name.endswith("convergence_time"):
                     assert full[name] == pytest.approx(compressed[name], abs=inputs["dt"] / 2)
                 else:
                     assert full[name] == pytest.approx(compressed[name], rel=1e-6), name
@@ -184,7 +186,7 @@ def test_compressed_trajectory_is_bitwise_the_same_alone_and_in_a_batch(rng):
     together = solve(problem, initial, problem.default_params, **settings)
     for position in (0, 17, 49):
         alone = solve(problem, initial[position], problem.default_params, **settings)
-        assert np.array_equal(alone.y[0], together.y[position])
+        assert same_bits(alone.y[0], together.y[position])
 
 
 def test_the_run_records_what_was_chosen():

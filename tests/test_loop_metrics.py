@@ -3,7 +3,7 @@ the stored time series (fomc.metrics), on the same runs; observing changes nothi
 
 import numpy as np
 import pytest
-from conftest import perturbed_duffing_loops
+from conftest import perturbed_duffing_loops, same_bits
 
 from fomc import loop_metrics
 from fomc.closed_loop import run_loop, switch_on_time
@@ -90,7 +90,7 @@ def test_observing_changes_no_state(setup):
         plant, settings, metrics=loop_metrics.MetricSettings(0.05, delay_steps), reference=orbit,
         **inputs,
     )  # fmt: skip
-    assert np.array_equal(plain.y, observed.y)
+    assert same_bits(plain.y, observed.y)
     assert observed.observed.shape == (plain.batch, len(loop_metrics.NAMES))
 
 
@@ -125,4 +125,34 @@ def test_a_diverging_trajectory_is_a_row_with_its_status(setup):
         assert np.isnan(offline[offline_name]) and np.isnan(online[online_name][1]), online_name
     assert offline["convergence_time_missing_reason"] == (
         f"the trajectory stopped at t = {stopped_at:.6g} s, before the horizon"
+    )
+
+
+def test_the_steady_window_ends_on_the_engines_last_step(setup):
+    """One step count: t_end / dt = k + 0.6 (round would say k + 1, the engine takes k steps);
+    the observer's window holds exactly steady_steps grid points, the last at the engine's final
+    step, and the stored-series metrics over the saved grid agree."""
+    plant, period, delay_steps, orbit, inputs = setup
+    dt = inputs["dt"]
+    t_end = (30 * delay_steps + 0.6) * dt
+    assert step_count(t_end, dt) == 30 * delay_steps != round(t_end / dt)
+    steady_steps = 2 * delay_steps
+    run = run_loop(
+        plant, Linear(), metrics=loop_metrics.MetricSettings(0.05, steady_steps),
+        reference=orbit, **{**inputs, "t_end": t_end},
+    )  # fmt: skip
+    assert run.n_steps == step_count(t_end, dt) and run.t.shape == (run.n_steps + 1,)
+    counts = run.observed[:, loop_metrics.NAMES.index("steady_count")]
+    assert (counts == steady_steps).all()
+    t_on = switch_on_time(Linear(), plant, period)
+    online = loop_metrics.summarize(
+        run, dt=dt, first_on=loop_metrics.on_step(t_on, dt), has_reference=True,
+        dwell=steady_steps,
+    )  # fmt: skip
+    offline = trajectory_metrics(
+        run.t, run.y[0, :, : plant.n], run.aux[0, :, 0], delay_steps=delay_steps,
+        reference=orbit(run.t), t_on=t_on, tolerance=0.05, steady_periods=2,
+    )  # fmt: skip
+    assert online["steady_state_error_max"][0] == pytest.approx(
+        offline["steady_state_error_max"], rel=1e-9
     )

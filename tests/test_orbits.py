@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import same_bits
 
 from fomc.closed_loop import run_loop
 from fomc.controllers.pyragas import Pyragas
@@ -106,7 +107,7 @@ def test_cache_roundtrip(duffing_search):
     again = find_orbits(get_plant("duffing"))
     assert again.from_cache
     assert again.target_index == duffing_search.target_index
-    np.testing.assert_array_equal(again.target.coefficients, duffing_search.target.coefficients)
+    assert same_bits(again.target.coefficients, duffing_search.target.coefficients)
 
 
 def test_batched_harmonic_balance_equals_one_at_a_time():
@@ -167,5 +168,5 @@ def test_batched_harmonic_balance_does_not_depend_on_the_batch():
         for b, (together, alone) in enumerate(zip(whole, parts, strict=True)):
             assert (together is None) == (alone is None), (size, b)
             if together is not None:
-                assert np.array_equal(together.coefficients, alone.coefficients), (size, b)
+                assert same_bits(together.coefficients, alone.coefficients), (size, b)
                 assert together.iterations == alone.iterations

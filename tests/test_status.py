@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import BLOW_UP, BLOW_UP_SINGULAR
+from conftest import BLOW_UP, BLOW_UP_SINGULAR, same_bits
 
 from fomc.engine import Status, solve
 from fomc.engine.status import describe
@@ -23,7 +23,7 @@ def test_blow_up_is_flagged_and_neighbours_are_untouched():
     assert np.isnan(batch.y[1, stopped + 1 :, 0]).all()
     assert abs(batch.final_state[1, 0]) <= 1e3
     alone = solve(BLOW_UP, [1.0], [-1.0], state_bound=1e3, **GRID)
-    assert np.array_equal(alone.y[0], batch.y[2])
+    assert same_bits(alone.y[0], batch.y[2])
     assert batch.status_counts() == {"OK": 2, "OUT_OF_BOUNDS": 1}
 
 

@@ -215,7 +215,8 @@ def batch_rows(name: str, value: Any, width: int, batch: int | None) -> np.ndarr
 
 
 def validate_grid(alpha: float, dt: float, t_end: float) -> int:
-    """Check the order and the time grid; return the number of steps ``floor(t_end / dt)``."""
+    """Check the order and the time grid; return the number of steps,
+    :func:`fomc.grid.step_count` (``floor(t_end / dt + 1e-9)``)."""
     for name, value in (("alpha", alpha), ("dt", dt), ("t_end", t_end)):
         if not isinstance(value, (int, float, np.floating)) or not math.isfinite(value):
             raise FomcInputError(name, value, "a finite number")
@@ -245,7 +246,8 @@ def solve(
     state_bound: float = 1e6,
     arch: str | None = None,
 ) -> Solution:
-    """March B trajectories of ``D^alpha y = problem.rhs`` from t = 0 to ``floor(t_end/dt) * dt``.
+    """March B trajectories of ``D^alpha y = problem.rhs`` from t = 0 to ``n * dt``, with
+    n = :func:`fomc.grid.step_count` ``(t_end, dt)`` = ``floor(t_end / dt + 1e-9)``.
 
     Parameters
     ----------

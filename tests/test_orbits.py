@@ -170,3 +170,52 @@ def test_batched_harmonic_balance_does_not_depend_on_the_batch():
             if together is not None:
                 assert same_bits(together.coefficients, alone.coefficients), (size, b)
                 assert together.iterations == alone.iterations
+
+
+_ORBITS_UNDER_THREADS = """
+import sys
+import numpy as np
+from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
+from fomc.plants import get_plant
+plant = get_plant("duffing")
+start, thetas = np.load(sys.argv[1]), np.load(sys.argv[2])
+orbits = solve_harmonic_balance_batch(
+    plant, start, period=plant.forcing_period(), alpha=0.98, thetas=thetas,
+    constants=plant.constants,
+)
+np.save(sys.argv[3], np.stack([orbit.coefficients for orbit in orbits]))
+"""
+
+
+def test_batched_harmonic_balance_does_not_depend_on_blas_threads(tmp_path):
+    """32 harmonics (a 65 x 256 x 65 Jacobian product, large enough for OpenBLAS to thread):
+    the same bits with 1 BLAS thread (what a Dask worker gets) as with 2 and 4."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    plant = get_plant("duffing")
+    search = find_orbits(
+        plant, alpha=0.98, period=plant.forcing_period(), theta=plant.theta,
+        constants=plant.constants, harmonics=32, dt=0.01,
+    )  # fmt: skip
+    np.save(tmp_path / "start.npy", search.target.coefficients[0])
+    thetas = plant.theta * (1 + np.random.default_rng(8).uniform(-0.1, 0.1, (6, plant.m)))
+    np.save(tmp_path / "thetas.npy", thetas)
+    (tmp_path / "orbits.py").write_text(_ORBITS_UNDER_THREADS)
+    root = str(Path(__file__).resolve().parents[1])
+    results = {}
+    for threads in (1, 2, 4):
+        env = {**os.environ, "PYTHONPATH": root, "OPENBLAS_NUM_THREADS": str(threads),
+               "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}  # fmt: skip
+        out = tmp_path / f"threads{threads}.npy"
+        subprocess.run(
+            [sys.executable, str(tmp_path / "orbits.py"), str(tmp_path / "start.npy"),
+             str(tmp_path / "thetas.npy"), str(out)],
+            env=env, check=True, capture_output=True, timeout=300,
+        )  # fmt: skip
+        results[threads] = np.load(out)
+    assert results[1].shape == (6, plant.n, 65)
+    for threads in (2, 4):
+        assert same_bits(results[threads], results[1]), threads

@@ -184,7 +184,8 @@ def solve_harmonic_balance(
                 residual=norm,
                 iterations=iteration - 1,
             )
-        sensitivity = operators[n].copy()
+        # the sensitivity transposed, (2H+1, P): see _jacobian
+        sensitivity = operators[n].T.copy()
         for i in range(n):
             step = 1e-6 * np.maximum(1.0, np.abs(states[:, i]))
             up, down = states.copy(), states.copy()
@@ -193,8 +194,8 @@ def solve_harmonic_balance(
             partial = (
                 drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)
             ) / (2 * step)
-            sensitivity -= partial[:, None] * operators[i]
-        jacobian = projection @ sensitivity
+            sensitivity -= partial[None, :] * operators[i].T
+        jacobian = _jacobian(projection, sensitivity[None])[0]
         try:
             delta = np.linalg.solve(jacobian, -residual)
         except np.linalg.LinAlgError:
@@ -243,10 +244,12 @@ def solve_harmonic_balance_batch(
     the series ``x1_start`` (a neighbouring orbit, typically the nominal plant's): one evaluation
     of the plant's functions and one batched linear solve per Newton step for all of them.
 
-    Each row's orbit is bitwise the same whatever else is in the batch (a study's table must not
-    depend on its chunk size): every product is taken one scenario at a time (:func:`_per_row`,
-    stacked matmul and solve), never as one (B, k) @ (k, P) gemm, whose rounding depends on B
-    (OpenBLAS blocks and kernels by size, NumPy takes gemv for B = 1).
+    Each row's orbit is bitwise the same whatever else is in the batch and however many threads
+    BLAS has (a study's table must not depend on its chunk size, nor on running in a Dask worker,
+    which gets one BLAS thread): every product is a set of dot products of one scenario's vectors
+    (:func:`_per_row`, :func:`_jacobian`), never a (B, k) @ (k, P) gemm, whose rounding depends on
+    B (OpenBLAS blocks and kernels by size, NumPy takes gemv for B = 1), nor a (2H+1, P) @ (P,
+    2H+1) gemm, whose rounding depends on the thread count; the linear solves are per matrix.
 
     Returns one orbit per row, None where Newton does not converge (the same criteria)."""
     n = plant.n
@@ -254,6 +257,7 @@ def solve_harmonic_balance_batch(
     t = collocation_points(period, harmonics)
     points = t.shape[0]
     operators = chain_basis(t, period, harmonics, alpha, n)
+    operators_t = [np.ascontiguousarray(operator.T) for operator in operators]  # (2H+1, P)
     projection = _projection(t, period, harmonics)
     thetas = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
     batch = thetas.shape[0]
@@ -290,15 +294,16 @@ def solve_harmonic_balance_batch(
             break
         rows, coefficients = rows[alive], coefficients[alive]
         residual, states, norm = residual[alive], states[alive], norm[alive]
-        sensitivity = np.broadcast_to(operators[n], (rows.shape[0], *operators[n].shape)).copy()
+        # the sensitivity transposed, (b, 2H+1, P): see _jacobian
+        sensitivity = np.broadcast_to(operators_t[n], (rows.shape[0], *operators_t[n].shape)).copy()
         for i in range(n):
             step = 1e-6 * np.maximum(1.0, np.abs(states[:, :, i]))
             up, down = states.copy(), states.copy()
             up[:, :, i] += step
             down[:, :, i] -= step
             partial = (drift_of(up, rows) - drift_of(down, rows)) / (2 * step)
-            sensitivity -= partial[:, :, None] * operators[i][None]
-        jacobian = projection[None] @ sensitivity
+            sensitivity -= partial[:, None, :] * operators_t[i][None]
+        jacobian = _jacobian(projection, sensitivity)
         try:
             delta = np.linalg.solve(jacobian, -residual[:, :, None])[:, :, 0]
         except np.linalg.LinAlgError:
@@ -333,6 +338,15 @@ def _per_row(rows: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """``rows @ matrix.T`` for ``rows`` (B, k) and ``matrix`` (P, k), shape (B, P), computed as B
     separate (1, k) @ (k, P) products: row b of the result depends on row b alone, bit for bit."""
     return (rows[:, None, :] @ matrix.T)[:, 0, :]
+
+
+def _jacobian(projection: np.ndarray, sensitivity_t: np.ndarray) -> np.ndarray:
+    """J = P S for every scenario: ``projection`` P (k, P), ``sensitivity_t`` the S^T (b, k, P);
+    returns (b, k, k). Row j of J^T is S[:, j] @ P^T, one dot product per entry (gemv), so the
+    result does not depend on the batch nor on BLAS's threads (a threaded gemm's does)."""
+    b, k, points = sensitivity_t.shape
+    transposed = _per_row(sensitivity_t.reshape(b * k, points), projection).reshape(b, k, k)
+    return transposed.transpose(0, 2, 1)
 
 
 def _solve_or_nan(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import same_bits
 
 from fomc.closed_loop import run_loop
 from fomc.controllers.pyragas import Pyragas
@@ -106,7 +107,7 @@ def test_cache_roundtrip(duffing_search):
     again = find_orbits(get_plant("duffing"))
     assert again.from_cache
     assert again.target_index == duffing_search.target_index
-    np.testing.assert_array_equal(again.target.coefficients, duffing_search.target.coefficients)
+    assert same_bits(again.target.coefficients, duffing_search.target.coefficients)
 
 
 def test_batched_harmonic_balance_equals_one_at_a_time():
@@ -136,3 +137,85 @@ def test_batched_harmonic_balance_equals_one_at_a_time():
             np.testing.assert_allclose(orbit.coefficients, alone.coefficients, atol=1e-12)
             assert orbit.residual <= 1e-11 * max(1.0, orbit.amplitude())
     assert found >= 8
+
+
+def test_batched_harmonic_balance_does_not_depend_on_the_batch():
+    """A scenario's orbit is bitwise the same in batches of 1, 3, 7 or all 24 (a study's table
+    must not depend on its chunk size); +-30 % perturbations make some rows fail, which changes
+    which rows are still iterating together."""
+    from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
+
+    plant = get_plant("duffing")
+    period = plant.forcing_period()
+    search = find_orbits(
+        plant, alpha=0.98, period=period, theta=plant.theta, constants=plant.constants,
+        harmonics=16, dt=0.01,
+    )  # fmt: skip
+    rng = np.random.default_rng(5)
+    thetas = plant.theta * (1 + rng.uniform(-0.3, 0.3, (24, plant.m)))
+
+    def solve(rows):
+        return solve_harmonic_balance_batch(
+            plant, search.target.coefficients[0], period=period, alpha=0.98, thetas=rows,
+            constants=plant.constants,
+        )  # fmt: skip
+
+    whole = solve(thetas)
+    assert 0 < sum(orbit is None for orbit in whole) < len(whole) // 2
+    for size in (1, 3, 7):
+        chunks = [thetas[start : start + size] for start in range(0, 24, size)]
+        parts = [orbit for chunk in chunks for orbit in solve(chunk)]
+        for b, (together, alone) in enumerate(zip(whole, parts, strict=True)):
+            assert (together is None) == (alone is None), (size, b)
+            if together is not None:
+                assert same_bits(together.coefficients, alone.coefficients), (size, b)
+                assert together.iterations == alone.iterations
+
+
+_ORBITS_UNDER_THREADS = """
+import sys
+import numpy as np
+from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
+from fomc.plants import get_plant
+plant = get_plant("duffing")
+start, thetas = np.load(sys.argv[1]), np.load(sys.argv[2])
+orbits = solve_harmonic_balance_batch(
+    plant, start, period=plant.forcing_period(), alpha=0.98, thetas=thetas,
+    constants=plant.constants,
+)
+np.save(sys.argv[3], np.stack([orbit.coefficients for orbit in orbits]))
+"""
+
+
+def test_batched_harmonic_balance_does_not_depend_on_blas_threads(tmp_path):
+    """32 harmonics (a 65 x 256 x 65 Jacobian product, large enough for OpenBLAS to thread):
+    the same bits with 1 BLAS thread (what a Dask worker gets) as with 2 and 4."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    plant = get_plant("duffing")
+    search = find_orbits(
+        plant, alpha=0.98, period=plant.forcing_period(), theta=plant.theta,
+        constants=plant.constants, harmonics=32, dt=0.01,
+    )  # fmt: skip
+    np.save(tmp_path / "start.npy", search.target.coefficients[0])
+    thetas = plant.theta * (1 + np.random.default_rng(8).uniform(-0.1, 0.1, (6, plant.m)))
+    np.save(tmp_path / "thetas.npy", thetas)
+    (tmp_path / "orbits.py").write_text(_ORBITS_UNDER_THREADS)
+    root = str(Path(__file__).resolve().parents[1])
+    results = {}
+    for threads in (1, 2, 4):
+        env = {**os.environ, "PYTHONPATH": root, "OPENBLAS_NUM_THREADS": str(threads),
+               "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}  # fmt: skip
+        out = tmp_path / f"threads{threads}.npy"
+        subprocess.run(
+            [sys.executable, str(tmp_path / "orbits.py"), str(tmp_path / "start.npy"),
+             str(tmp_path / "thetas.npy"), str(out)],
+            env=env, check=True, capture_output=True, timeout=300,
+        )  # fmt: skip
+        results[threads] = np.load(out)
+    assert results[1].shape == (6, plant.n, 65)
+    for threads in (2, 4):
+        assert same_bits(results[threads], results[1]), threads

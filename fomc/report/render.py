@@ -2,14 +2,28 @@
 ``paired.csv``, ``worst_cases.csv`` and ``figures/*.png`` in the same folder.
 
 The report is a list of blocks (headings, paragraphs, tables, figures) rendered twice: Markdown
-with relative figure links, and HTML with every figure embedded (base64), no external fetches.
-Every sentence under a figure is computed from the data it describes.
+with relative figure links, and HTML with every figure embedded (base64), no external fetches,
+every table in a container that scrolls sideways rather than widening the page. Every sentence
+under a figure is computed from the data it describes, and states the quantity its rule uses:
+"converged" is decided on the maximum distance to the UPO over the steady window, so where a run
+did not converge the report gives that maximum (when the store has it) beside the RMS error.
+
+A figure that cannot be drawn (every run stopped, none converged, no positive value for a log
+axis) is replaced by a sentence saying why; the rest of the report is written all the same.
+
+"Never" and "not a number" in the report's tables: ``never`` (a trajectory's time) and ``not
+reached`` (a median) are +infinity, ``n/a`` is not a number (a metric of a stopped run, or no
+data). The CSV files write ``inf`` and an empty field (see :mod:`fomc.report.aggregate`).
+
+The figures of a build replace those of the previous one: before drawing, ``build`` removes the
+PNG files in ``figures/`` that match its own names (:data:`FIGURE_PATTERNS`), nothing else.
 """
 
 import base64
 import html
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,6 +31,16 @@ import numpy as np
 import pandas as pd
 
 from fomc.report import aggregate, figures
+
+# the names build() gives its figures; only files matching these are removed as stale
+FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
+                   "steady_state_error_ecdf.png", "steady_state_error_max_ecdf.png",
+                   "paired_*.png", "robustness_*.png", "samples_cell*.png")  # fmt: skip
+NO_POSITIVE_ERROR = ("no run has a finite error above 0 (every run stopped, or its error is "
+                     "exactly 0), so there is nothing to put on a log axis")
+MAX_SERIES_CELLS = 6  # example time series: every cell up to this many, else a spread selection
+STOP_WORDS = {"OUT_OF_BOUNDS": "left the state bounds", "NON_FINITE": "became non-finite",
+              "SINGULAR": "hit a singular control gain"}  # fmt: skip
 
 
 @dataclass
@@ -27,163 +51,377 @@ class _Block:
     path: Path | None = None
 
 
-def _seconds(value: float) -> str:
-    text = _number(value)
-    return text if text in ("n/a", "not reached") else f"{text} s"
-
-
-def _number(value: float) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+def _number(value, infinity: str = "not reached") -> str:
+    """3 significant digits; NaN/None "n/a"; +inf ``infinity`` ("not reached" / "never")."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return "n/a"
+    if math.isnan(value):
         return "n/a"
     if math.isinf(value):
-        return "not reached"
+        return infinity if value > 0 else "-inf"
     return f"{value:.3g}"
 
 
-def _share(p: float, low: float | None = None, high: float | None = None) -> str:
-    if p is None or math.isnan(p):
+def _seconds(value, infinity: str = "not reached") -> str:
+    text = _number(value, infinity)
+    return text if text in ("n/a", infinity, "-inf") else f"{text} s"
+
+
+def _share(p, low=None, high=None) -> str:
+    if p is None or not math.isfinite(float(p)):
         return "n/a"
     text = f"{100 * p:.1f} %"
-    if low is not None:
+    if low is not None and high is not None and math.isfinite(low) and math.isfinite(high):
         text += f" [{100 * low:.1f}, {100 * high:.1f}]"
     return text
 
 
+# an error quantile at +inf: at least that share of the runs stopped (their error counts as +inf)
+ERROR_INFINITY = "inf (stopped)"
+
+
+def _error(value) -> str:
+    return _number(value, ERROR_INFINITY)
+
+
+def _interval(q50, low, high, seconds: bool = False) -> str:
+    form = _seconds if seconds else _error
+    return f"{form(q50)} [{form(low)}, {form(high)}]"
+
+
 def _value(value) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return str(value)
     return f"{value:g}" if isinstance(value, (int, float, np.number)) else str(value)
 
 
 def _cell_label(row, axes) -> str:
-    return ", ".join(f"{axis} = {_value(row[axis])}" for axis in axes) or "all scenarios"
+    return ", ".join(f"{figures.axis_words(axis)} = {_value(row[axis])}" for axis in axes) or \
+        "all scenarios"  # fmt: skip
 
 
-def _headline(summary: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+def _tolerance_text(tolerance: dict[int, float]) -> str:
+    values = sorted(set(tolerance.values()))
+    if len(values) == 1:
+        return f"{values[0]:g}"
+    return f"per cell, {values[0]:g} to {values[-1]:g}"
+
+
+def _headline(summary: pd.DataFrame, axes: list[str], has_max: bool) -> pd.DataFrame:
     rows = []
     for _, row in summary.iterrows():
-        stopped = 1.0 - row["status_OK"]
-        rows.append({
+        entry = {
             **({"cell": _cell_label(row, axes)} if axes else {}),
             "controller": row["controller"],
             "n": int(row["trajectories"]),
             "converged [95 % CI]": _share(row["success"], row["success_low"], row["success_high"]),
-            "median convergence time [95 % CI]": f"{_seconds(row['convergence_time_q50'])} "
-            f"[{_seconds(row['convergence_time_median_low'])}, "
-            f"{_seconds(row['convergence_time_median_high'])}]",
-            "median steady-state error [95 % CI]": f"{_number(row['steady_state_error_q50'])} "
-            f"[{_number(row['steady_state_error_median_low'])}, "
-            f"{_number(row['steady_state_error_median_high'])}]",
+            "median convergence time [95 % CI]": _interval(
+                row["convergence_time_q50"], row["convergence_time_median_low"],
+                row["convergence_time_median_high"], seconds=True),
             "T-periodic": _share(row["periodic"]),
-            "median control RMS": _number(row["control_rms_median"]),
-            "stopped": _share(stopped),
-        })  # fmt: skip
+            "median time to T-periodic": _seconds(row["periodicity_time_median"]),
+            "median steady-state error, RMS [95 % CI]": _interval(
+                row["steady_state_error_q50"], row["steady_state_error_median_low"],
+                row["steady_state_error_median_high"]),
+        }  # fmt: skip
+        if has_max:
+            entry["median max error over the steady window [95 % CI]"] = _interval(
+                row["steady_state_error_max_q50"], row["steady_state_error_max_median_low"],
+                row["steady_state_error_max_median_high"])  # fmt: skip
+        entry["tolerance"] = _value(row["tolerance"])
+        entry["median control RMS"] = _number(row["control_rms_median"])
+        entry["stopped"] = f"{int(row['stopped'])} ({_share(row['stopped'] / row['trajectories'])})"
+        rows.append(entry)
     return pd.DataFrame(rows)
 
 
-def _cell_sentences(summary: pd.DataFrame, axes: list[str]) -> list[str]:
+def _stop_text(runs: pd.DataFrame) -> str:
+    counts = runs["status"].value_counts()
+    return ", ".join(f"{int(counts[s])} {STOP_WORDS[s]} ({s})" for s in STOP_WORDS if s in counts)
+
+
+def _cell_sentences(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str],
+                    has_max: bool) -> list[str]:  # fmt: skip
     sentences = []
-    for _, group in summary.groupby("cell", sort=True):
-        first = group.iloc[0]
+    for cell, group in summary.groupby("cell", sort=True):
+        tolerance = float(group["tolerance"].iloc[0])
         parts = []
         for _, row in group.iterrows():
-            low, high = 100 * row["success_low"], 100 * row["success_high"]
-            text = (
-                f"{row['controller']} converged to the UPO in {_share(row['success'])} of "
-                f"{int(row['trajectories'])} scenarios (95 % CI {low:.1f}-{high:.1f} %)"
-            )
+            runs = table[(table["cell"] == cell) & (table["controller"] == row["controller"])]
+            n = int(row["trajectories"])
+            text = (f"{row['controller']} converged to the UPO in {_share(row['success'])} of {n} "
+                    f"scenarios (95 % CI {_share(row['success_low'])} to "
+                    f"{_share(row['success_high'])})")  # fmt: skip
             if math.isfinite(row["convergence_time_q50"]):
                 text += f", median {_seconds(row['convergence_time_q50'])} after switch-on"
-            text += f"; its median steady-state error is {_number(row['steady_state_error_q50'])}"
-            if row["periodic"] > row["success"] + 0.2:
-                text += (f", although {_share(row['periodic'])} became T-periodic (median "
-                         f"{_seconds(row['periodicity_time_median'])}): periodic, but not within "
-                         "the tolerance of the UPO")  # fmt: skip
-            stopped = 1.0 - row["status_OK"]
-            if stopped > 0:
-                text += f"; {_share(stopped)} of its runs stopped (diverged or left the model)"
+            text += (f"; its steady-state error (RMS over the steady window) has the median "
+                     f"{_error(row['steady_state_error_q50'])}")  # fmt: skip
+            if has_max:
+                text += (f", its maximum over the window the median "
+                         f"{_error(row['steady_state_error_max_q50'])} (converged: below "
+                         f"{tolerance:g})")  # fmt: skip
+            periodic_only = (runs["status"] == "OK") & ~runs["converged"].astype(bool) & \
+                np.isfinite(runs["periodicity_time"].to_numpy(dtype=np.float64))  # fmt: skip
+            count = int(periodic_only.sum())
+            if count and count >= 0.1 * n:
+                rms = _number(aggregate.median(runs.loc[periodic_only, "steady_state_error"]))
+                when = _seconds(aggregate.median(runs.loc[periodic_only, "periodicity_time"]))
+                text += (f"; {count} of its runs ({_share(count / n)}) became T-periodic "
+                         f"(median {when}) without converging")  # fmt: skip
+                if has_max:
+                    largest = runs.loc[periodic_only, "steady_state_error_max"]
+                    text += (f": periodic, but their maximum distance to the UPO over the steady "
+                             f"window is not below the tolerance {tolerance:g} (median "
+                             f"{_number(aggregate.median(largest))}; their RMS error, median "
+                             f"{rms}, averages over the window)")  # fmt: skip
+                else:
+                    text += (f": periodic, but their distance to the UPO reached the tolerance "
+                             f"{tolerance:g} somewhere in the steady window (this store has only "
+                             f"the RMS error, median {rms} over these runs: an average over the "
+                             "window, which can be below the tolerance)")  # fmt: skip
+            stopped = int(row["stopped"])
+            if stopped:
+                text += (f"; {stopped} of its {n} runs stopped ({_stop_text(runs)}): their errors "
+                         "are n/a and they count as not converged")  # fmt: skip
             parts.append(text)
-        label = _cell_label(first, axes)
-        sentences.append(f"{label}: " + "; ".join(parts) + ".")
+        sentences.append(f"{_cell_label(group.iloc[0], axes)}: " + "; ".join(parts) + ".")
     return sentences
+
+
+def _metric_words(metric: str) -> str:
+    return {"convergence_time": "convergence time",
+            "steady_state_error": "steady-state error (RMS)",
+            "steady_state_error_max": "maximum error over the steady window"}.get(
+        metric, metric.replace("_", " "))  # fmt: skip
 
 
 def _paired_sentences(paired: pd.DataFrame) -> list[str]:
     out = []
     for (first, second, metric), group in paired.groupby(["first", "second", "metric"], sort=False):
-        name = aggregate.METRICS[metric].split(" [")[0].split(" (")[0]
-        first_better = np.average(group["first_better"], weights=group["scenarios"])
-        second_better = np.average(group["second_better"], weights=group["scenarios"])
-        ties = np.average(group["ties"], weights=group["scenarios"])
-        significant = (group["wilcoxon_p"] < 0.05).sum()
-        tested = group["wilcoxon_p"].notna().sum()
+        weights = group["scenarios"].to_numpy(dtype=float)
+        if weights.sum() == 0:
+            continue
+
+        def mean(column, weights=weights, group=group):
+            return float(np.average(group[column].fillna(0.0), weights=weights))
+
+        significant = int((group["wilcoxon_p"] < 0.05).sum())
+        tested = int(group["wilcoxon_p"].notna().sum())
         out.append(
-            f"{name}: {first} is better than {second} on {_share(first_better)} of the paired "
-            f"scenarios, worse on {_share(second_better)}, tied on {_share(ties)} (both never "
-            f"converging counts as a tie); the Wilcoxon signed-rank test on the scenarios where "
-            f"both are finite rejects equal medians at 5 % in {significant} of {tested} "
-            "cell(s) where it could be run."
+            f"{_metric_words(metric)}: {first} is better than {second} on "
+            f"{_share(mean('first_better'))} of the paired scenarios, worse on "
+            f"{_share(mean('second_better'))}, tied on {_share(mean('ties'))} (both never "
+            f"converging, or both stopped, counts as a tie); the Wilcoxon signed-rank test on the "
+            f"scenarios where both are finite rejects equal medians at 5 % in {significant} of "
+            f"{tested} cell(s) where it could be run."
         )
     return out
 
 
+def _paired_table(paired: pd.DataFrame, axes: list[str], summary: pd.DataFrame) -> pd.DataFrame:
+    labels = {int(r["cell"]): _cell_label(r, axes) for _, r in summary.iterrows()}
+    rows = []
+    for _, row in paired.iterrows():
+        rows.append({
+            "cell": labels.get(int(row["cell"]), str(row["cell"])),
+            "first vs second": f"{row['first']} vs {row['second']}",
+            "metric": _metric_words(row["metric"]),
+            "first better": _share(row["first_better"]),
+            "second better": _share(row["second_better"]),
+            "ties": _share(row["ties"]),
+            "median difference (first - second) [95 % CI]": _interval(
+                row["median_difference"], row["median_difference_low"],
+                row["median_difference_high"]).replace("not reached", "+inf"),
+            "Wilcoxon p": _number(row["wilcoxon_p"]),
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _worst_table(worst: pd.DataFrame, table: pd.DataFrame, tolerance: dict[int, float]
+                 ) -> pd.DataFrame:  # fmt: skip
+    sampled = [c for c in table.columns if c.startswith(("theta", "x0_", "disturbance1_"))]
+    rows = []
+    for _, row in worst.iterrows():
+        entry = {"controller": row["controller"], "cell": int(row["cell"]),
+                 "trajectory": int(row["trajectory"]), "status": row["status"],
+                 "converged": "yes" if bool(row["converged"]) else "no",
+                 "convergence time": _seconds(_never(row["convergence_time"]), "never"),
+                 "steady-state error, RMS": _error(row["steady_state_error"])}  # fmt: skip
+        if "steady_state_error_max" in row:
+            entry["max error over the steady window"] = _error(row["steady_state_error_max"])
+        entry["tolerance"] = _value(tolerance.get(int(row["cell"]), aggregate.DEFAULT_TOLERANCE))
+        entry.update({column: _number(row[column]) for column in sampled})
+        rows.append(entry)
+    return pd.DataFrame(rows)
+
+
+def _never(value):
+    """A trajectory's time: NaN in the table means never reached (+inf)."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return math.nan
+    return math.inf if math.isnan(value) else value
+
+
+def _stopped_table(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str]) -> pd.DataFrame:
+    rows = []
+    for _, row in summary.iterrows():
+        runs = table[(table["cell"] == row["cell"]) & (table["controller"] == row["controller"])]
+        counts = runs["status"].value_counts()
+        rows.append({**({"cell": _cell_label(row, axes)} if axes else {}),
+                     "controller": row["controller"], "n": int(row["trajectories"]),
+                     **{status: int(counts.get(status, 0)) for status in aggregate.STATUSES}})
+    return pd.DataFrame(rows)
+
+
+def _remove_stale_figures(figures_dir: Path) -> None:
+    """Remove the PNG files a previous build wrote (its own names only), before drawing anew."""
+    for pattern in FIGURE_PATTERNS:
+        for path in figures_dir.glob(pattern):
+            if path.is_file():
+                path.unlink()
+
+
+def _safe_name(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", str(text))[:80] or "_"
+
+
+def _figure(blocks: list[_Block], draw, caption: str) -> Path | None:
+    """Draw one figure into the report, or say why it could not be drawn."""
+    try:
+        path = draw()
+    except figures.NotDrawn as reason:
+        blocks.append(_Block("p", f"No figure here: {reason}. {caption}"))
+        return None
+    except (ValueError, OverflowError, FloatingPointError, np.linalg.LinAlgError) as error:
+        # matplotlib refusing data this module did not foresee must not cost the whole report
+        figures.plt.close("all")
+        blocks.append(_Block("p", f"No figure here: matplotlib could not draw it ({error}). "
+                                  f"{caption}"))  # fmt: skip
+        return None
+    blocks.append(_Block("figure", caption, path=path))
+    return path
+
+
+def _plain_number(value, digits: str = ".6g") -> str:
+    try:
+        return format(float(value), digits)
+    except (TypeError, ValueError):
+        return "?"
+
+
+def _what_was_run(manifest: dict, seed: int, controllers: list[str], cells: list[int],
+                  n_per_cell: int) -> str:  # fmt: skip
+    entries = manifest.get("cells") if isinstance(manifest.get("cells"), list) else []
+    cell0 = entries[0] if entries and isinstance(entries[0], dict) else {}
+    memory = cell0.get("memory") if isinstance(cell0.get("memory"), dict) else {}
+    memory_text = str(memory.get("kind", "?"))
+    if memory.get("kind") == "compressed":
+        memory_text += (f" (tolerance {_plain_number(memory.get('tolerance'), 'g')}: L = "
+                        f"{memory.get('exact_steps')}, K = {memory.get('modes')}, achieved weight "
+                        f"error {_plain_number(memory.get('max_relative_weight_error'), '.1e')})")
+    versions = manifest.get("versions") if isinstance(manifest.get("versions"), dict) else {}
+    return (
+        f"Command: `{manifest.get('command') or 'fomc run'}`; study digest "
+        f"{manifest.get('digest', '?')}, seed {seed}; {n_per_cell} scenarios per cell x "
+        f"{len(cells)} cell(s) x {len(controllers)} controller(s) ({', '.join(controllers)}), "
+        f"every controller on the same scenarios. Plant {cell0.get('system', '?')} "
+        f"({cell0.get('scenario', '?')} scenario), alpha = {_plain_number(cell0.get('alpha'), 'g')}"
+        f", T = {_plain_number(cell0.get('period'))} s, dt = {_plain_number(cell0.get('dt'))} s "
+        f"({cell0.get('delay_steps', '?')} steps per T), horizon "
+        f"{_plain_number(cell0.get('t_end'))} s ({cell0.get('steps', '?')} steps), controllers "
+        f"on at {_plain_number(cell0.get('control_on'))} s. Engine memory: {memory_text}. Run "
+        f"{manifest.get('started') or '?'} .. {manifest.get('finished') or '?'} "
+        f"({_plain_number(manifest.get('seconds'), '.1f')} s, of which the kernels "
+        f"{_plain_number(manifest.get('kernel_seconds'), '.1f')} s) on "
+        f"{versions.get('machine') or '?'} with {manifest.get('threads') or '?'} threads "
+        f"({manifest.get('arch') or '?'}); fomc {versions.get('fomc') or '?'}, Taichi "
+        f"{versions.get('taichi') or '?'}, numpy {versions.get('numpy') or '?'}."
+    )
+
+
+def _definitions(tolerance_text: str, has_max: bool) -> str:
+    text = (
+        f"Converged: the tracking error ||x - x*|| to the reference UPO stays below the metric "
+        f"tolerance ({tolerance_text}) from some time on until the horizon, and at least over the "
+        "whole steady window: its maximum over the steady window is below the tolerance (an "
+        "error that dips below just before the horizon has not converged). Convergence time: "
+        "that time, in seconds after switch-on. Steady-state error: the RMS of ||x - x*|| over "
+        "the steady window, an average that can be below the tolerance for a run that did not "
+        "converge"
+    )
+    if has_max:
+        text += "; the tables give its maximum over the window too, the quantity the rule uses"
+    else:
+        text += ("; this store has no maximum over the window (it predates that column: run the "
+                 "study again to have it), so the tables give the RMS only")  # fmt: skip
+    return text + (
+        ". T-periodic: the same rule with ||x(t) - x(t - T)|| instead. Stopped: a run that left "
+        "the state bounds (OUT_OF_BOUNDS), became non-finite (NON_FINITE) or hit a singular "
+        "control gain (SINGULAR) before the horizon; its errors are n/a and it counts as not "
+        "converged. Intervals: Wilson for shares, percentile bootstrap (2000 resamples) for "
+        "medians; a scenario that never converged counts as +infinity, so a median is 'not "
+        "reached' when fewer than half converge, and a stopped run's error counts as +infinity "
+        f"('{ERROR_INFINITY}' where the quantile falls on one). In the tables 'never' and 'not "
+        "reached' are +infinity, 'n/a' is not a number."
+    )
+
+
 def build(store: Path, k_worst: int = 5) -> list[Path]:
-    """Write the report of the study in ``store``; return the files written."""
+    """Write the report of the study in ``store``; return the files written by this call."""
     store = Path(store)
     manifest = json.loads((store / "manifest.json").read_text())
+    manifest = manifest if isinstance(manifest, dict) else {}
     table = pd.read_parquet(store / "trajectories.parquet")
     samples = pd.read_parquet(store / "samples.parquet") if (store / "samples.parquet").exists() \
         else None  # fmt: skip
-    seed = int(manifest.get("seed", 0))
+    try:
+        seed = int(manifest.get("seed", 0))
+    except (TypeError, ValueError):
+        seed = 0
+    study = str(manifest.get("study") or store.name)
     axes = aggregate.sweep_axes(table)
-    controllers = list(dict.fromkeys(table["controller"]))
-    summary = aggregate.summary(table, seed)
+    controllers = [str(c) for c in dict.fromkeys(table["controller"])]
+    cells = sorted(int(c) for c in pd.unique(table["cell"]))
+    has_max = aggregate.has_max(table)
+    tolerance = aggregate.tolerances(manifest, cells)
+    summary = aggregate.summary(table, seed, tolerance)
     paired = aggregate.paired(table, seed)
     worst = aggregate.worst_cases(table, store, k_worst)
+    n_per_cell = int(table.groupby(["cell", "controller"]).size().max()) if len(table) else 0
+    context = figures.Context(study, n_per_cell, len(cells))
+    entries = {e.get("index"): e for e in manifest.get("cells") or [] if isinstance(e, dict)}
+
     figures_dir = store / "figures"
     figures_dir.mkdir(exist_ok=True)
+    _remove_stale_figures(figures_dir)
     written = []
-    for name, frame in (("summary", summary), ("paired", paired), ("worst_cases", worst)):
+    for name, frame in (("summary", summary), ("paired", paired),
+                        ("worst_cases", aggregate.never_as_infinity(worst))):  # fmt: skip
         frame.to_csv(store / f"{name}.csv", index=False)
         written.append(store / f"{name}.csv")
 
-    cell0 = manifest["cells"][0]
-    blocks = [_Block("h1", f"Study {manifest['study']}")]
-    blocks.append(_Block("h2", "What was run"))
-    memory = cell0.get("memory", {})
-    memory_text = memory.get("kind", "?")
-    if memory.get("kind") == "compressed":
-        memory_text += (f" (tolerance {memory['tolerance']:g}: L = {memory['exact_steps']}, "
-                        f"K = {memory['modes']}, achieved weight error "
-                        f"{memory['max_relative_weight_error']:.1e})")  # fmt: skip
-    versions = manifest.get("versions", {})
-    blocks.append(_Block("p", (
-        f"Command: `{manifest.get('command') or 'fomc run'}`; study digest {manifest['digest']}, "
-        f"seed {seed}; {manifest['trajectories_per_cell']} scenarios per cell x "
-        f"{len(manifest['cells'])} cell(s) x {len(controllers)} controllers "
-        f"({', '.join(controllers)}), every controller on the same scenarios. Plant "
-        f"{cell0['system']} ({cell0['scenario']} scenario), alpha = {cell0['alpha']:g}, "
-        f"T = {cell0['period']:.6g} s, dt = {cell0['dt']:.6g} s ({cell0['delay_steps']} steps "
-        f"per T), horizon {cell0['t_end']:.6g} s ({cell0['steps']} steps), controllers on at "
-        f"{cell0['control_on']:.6g} s. Engine memory: {memory_text}. Run "
-        f"{manifest.get('started')} .. {manifest.get('finished')} "
-        f"({manifest.get('seconds', float('nan')):.1f} s, of which the kernels "
-        f"{manifest.get('kernel_seconds', float('nan')):.1f} s) on {versions.get('machine')} "
-        f"with {manifest.get('threads')} threads ({manifest.get('arch')}); fomc "
-        f"{versions.get('fomc')}, Taichi {versions.get('taichi')}, numpy {versions.get('numpy')}."
-    )))  # fmt: skip
-    blocks.append(_Block("p", (
-        "Converged: the tracking error ||x - x*|| to the reference UPO stays below the metric "
-        "tolerance from some time on until the horizon, and at least over the whole steady "
-        "window (an error that dips below just before the horizon has not converged); "
-        "convergence time: that time, in seconds "
-        "after switch-on; steady-state error: RMS of ||x - x*|| over the steady window; "
-        "T-periodic: the same with ||x(t) - x(t - T)|| instead. Intervals: Wilson for shares, "
-        "percentile bootstrap (2000 resamples) for medians; a scenario that never converged "
-        "counts as +infinity, so a median is 'not reached' when fewer than half converge."
-    )))  # fmt: skip
+    blocks = [_Block("h1", f"Study {study}"), _Block("h2", "What was run")]
+    blocks.append(_Block("p", _what_was_run(manifest, seed, controllers, cells, n_per_cell)))
+    blocks.append(_Block("p", _definitions(_tolerance_text(tolerance), has_max)))
     blocks.append(_Block("h2", "Headline"))
-    blocks.append(_Block("table", table=_headline(summary, axes)))
-    for sentence in _cell_sentences(summary, axes):
+    blocks.append(_Block("table", table=_headline(summary, axes, has_max)))
+    for sentence in _cell_sentences(summary, table, axes, has_max):
         blocks.append(_Block("p", sentence))
+
+    stopped = table[table["status"] != "OK"]
+    blocks.append(_Block("h2", "Runs that stopped"))
+    if len(stopped):
+        blocks.append(_Block("p", (
+            f"{len(stopped)} of {len(table)} runs stopped before the horizon ({_stop_text(table)})"
+            "; they are counted in every share above as not converged, their times as never, and "
+            "they have no steady-state error (n/a), so the error figures show the other runs.")))
+        blocks.append(_Block("table", table=_stopped_table(summary, table, axes)))
+    else:
+        blocks.append(_Block("p", f"None: all {len(table)} runs reached the horizon."))
 
     half = summary["success_half_width"]
     blocks.append(_Block("h2", "Is the study big enough?"))
@@ -194,99 +432,154 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         f"(Hoeffding); at the observed probabilities, "
         f"{int(summary['needed_for_2pct'].min())} to {int(summary['needed_for_2pct'].max())} "
         f"(the Wilson interval's half-width at the observed share). This study has "
-        f"{manifest['trajectories_per_cell']} per cell."
+        f"{n_per_cell} per cell."
     )))  # fmt: skip
 
     blocks.append(_Block("h2", "Convergence time"))
-    path = figures.ecdf(table, "convergence_time", "convergence time [s after switch-on]",
-                        figures_dir / "convergence_time_ecdf.png", axes)  # fmt: skip
-    blocks.append(_Block("figure", "Share of scenarios converged to the UPO by a given time "
-                         "after switch-on; where a curve ends is the share that ever converged.",
-                         path=path))  # fmt: skip
+    _figure(blocks, lambda: figures.ecdf(
+        table, "convergence_time", "convergence time [s after switch-on]",
+        figures_dir / "convergence_time_ecdf.png", axes, context, what="convergence time",
+        reached="converged"),
+        "Share of scenarios converged to the UPO by a given time after switch-on; where a curve "
+        "ends is the share that ever converged.")  # fmt: skip
+
+    blocks.append(_Block("h2", "Time to become T-periodic"))
+    periodic_lines = [f"{c}: {_share(summary.loc[summary['controller'] == c, 'periodic'].mean())} "
+                      "T-periodic (mean over cells)" for c in controllers]  # fmt: skip
+    _figure(blocks, lambda: figures.ecdf(
+        table, "periodicity_time", "time to become T-periodic [s after switch-on]",
+        figures_dir / "periodicity_time_ecdf.png", axes, context,
+        what="time to become T-periodic", reached="became T-periodic"),
+        "Share of scenarios whose ||x(t) - x(t - T)|| stays below the tolerance from a given "
+        "time after switch-on (the paper's claim: the controlled state becomes T-periodic); "
+        "T-periodic is not the same as on the UPO. " + "; ".join(periodic_lines) + ".")  # fmt: skip
+
     blocks.append(_Block("h2", "Steady-state error"))
-    path = figures.ecdf(table, "steady_state_error", "steady-state error (RMS ||x - x*||)",
-                        figures_dir / "steady_state_error_ecdf.png", axes, log=True)  # fmt: skip
     lines = []
     for controller in controllers:
         part = summary[summary["controller"] == controller]
-        lines.append(f"{controller}: median {_number(part['steady_state_error_q50'].median())}, "
-                     f"90 % quantile {_number(part['steady_state_error_q90'].median())} "
-                     "(medians over cells)")  # fmt: skip
-    blocks.append(_Block("figure", "Distribution of the steady-state error (log scale); " +
-                         "; ".join(lines) + ".", path=path))  # fmt: skip
+        line = (f"{controller}: RMS median "
+                f"{_error(aggregate.median(part['steady_state_error_q50']))}, 90 % quantile "
+                f"{_error(aggregate.median(part['steady_state_error_q90']))}")
+        if has_max:
+            line += (f"; maximum over the window median "
+                     f"{_error(aggregate.median(part['steady_state_error_max_q50']))}")
+        lines.append(line + " (medians over cells)")
+    tolerance_words = _tolerance_text(tolerance)
+    _figure(blocks, lambda: figures.ecdf(
+        table, "steady_state_error", "steady-state error (RMS ||x - x*|| over the window)",
+        figures_dir / "steady_state_error_ecdf.png", axes, context,
+        what="steady-state error (RMS)", reached="finite", log=True, tolerance=tolerance,
+        nothing=NO_POSITIVE_ERROR),
+        f"Distribution of the steady-state error (RMS, log scale), the tolerance {tolerance_words} "
+        "dotted: a run whose RMS is above it has not converged, one below it may not have either "
+        "(the rule is on the maximum); " + "; ".join(lines) + ".")  # fmt: skip
+    if has_max:
+        _figure(blocks, lambda: figures.ecdf(
+            table, "steady_state_error_max", "maximum of ||x - x*|| over the steady window",
+            figures_dir / "steady_state_error_max_ecdf.png", axes, context,
+            what="maximum error over the steady window", reached="finite", log=True,
+            tolerance=tolerance, nothing=NO_POSITIVE_ERROR),
+            "Distribution of the maximum distance to the UPO over the steady window (log scale), "
+            f"the quantity 'converged' is decided on: where a curve crosses the dotted tolerance "
+            f"({tolerance_words}) is the share that converged.")  # fmt: skip
 
     if len(controllers) >= 2:
         blocks.append(_Block("h2", "Paired comparison (same scenarios)"))
-        path = figures.paired_scatter(table, controllers[0], controllers[1],
-                                      figures_dir / "paired_steady_state_error.png")  # fmt: skip
-        blocks.append(_Block("figure", " ".join(_paired_sentences(paired)), path=path))
-        shown = paired[["cell", *axes, "first", "second", "metric", "first_better",
-                        "second_better", "ties", "median_difference", "median_difference_low",
-                        "median_difference_high", "wilcoxon_p"]].copy()  # fmt: skip
-        blocks.append(_Block("table", table=shown.map(_format_difference)))
+        metric = aggregate.ranking_error(table)
+        words = "max error over the steady window" if has_max else "steady-state error (RMS)"
+        single = sorted(set(tolerance.values()))
+        for first, second in [(a, b) for i, a in enumerate(controllers)
+                              for b in controllers[i + 1:]]:  # fmt: skip
+            name = f"paired_{_safe_name(first)}_vs_{_safe_name(second)}.png"
+            _figure(blocks, lambda first=first, second=second, name=name: figures.paired_scatter(
+                table, first, second, figures_dir / name, context, metric=metric, what=words,
+                tolerance=single[0] if len(single) == 1 else None),
+                f"{first} against {second}, each point one scenario ({words}, log-log); below "
+                "the diagonal the first is better." + (
+                    " The dotted lines are the tolerance: left of / below them a run converged."
+                    if has_max and len(single) == 1 else ""))  # fmt: skip
+        blocks.append(_Block("p", " ".join(_paired_sentences(paired))))
+        blocks.append(_Block("table", table=_paired_table(paired, axes, summary)))
 
     for axis in axes:
         curves = aggregate.robustness(table, axis, seed)
-        blocks.append(_Block("h2", f"Robustness against {axis}"))
-        path = figures.robustness(curves, axis, figures_dir / f"robustness_{axis}.png")
+        blocks.append(_Block("h2", f"Robustness against {figures.axis_label(axis)}"))
         words = []
         for controller in controllers:
             part = curves[curves["controller"] == controller]
+            if not len(part):
+                continue
+            error = "error_max_median" if has_max else "error_median"
             words.append(f"{controller}: success {_share(part['success'].iloc[0])} at "
                          f"{_value(part[axis].iloc[0])} -> {_share(part['success'].iloc[-1])} "
-                         f"at {_value(part[axis].iloc[-1])}, median error "
-                         f"{_number(part['error_median'].iloc[0])} -> "
-                         f"{_number(part['error_median'].iloc[-1])}")  # fmt: skip
-        blocks.append(_Block("figure", "; ".join(words) + " (other axes pooled; bands: 95 % "
-                             "intervals).", path=path))  # fmt: skip
+                         f"at {_value(part[axis].iloc[-1])}, median "
+                         f"{'max error over the window' if has_max else 'error (RMS)'} "
+                         f"{_error(part[error].iloc[0])} -> {_error(part[error].iloc[-1])}")
+        single = sorted(set(tolerance.values()))
+        _figure(blocks, lambda curves=curves, axis=axis, single=single: figures.robustness(
+            curves, axis, figures_dir / f"robustness_{_safe_name(axis)}.png", context,
+            tolerance=single[0] if len(single) == 1 else None),
+            "; ".join(words) + " (other axes pooled; bands: 95 % intervals"
+            + ("; the right panel: maximum over the window solid, RMS dashed" if has_max else "")
+            + ").")  # fmt: skip
 
     if samples is not None and len(samples):
         blocks.append(_Block("h2", "Example time series"))
-        for cell in sorted(samples["cell"].unique())[:2]:
-            path = figures.time_series(samples, int(cell), figures_dir / f"samples_cell{cell}.png")
-            label = _cell_label(table[table["cell"] == cell].iloc[0], axes)
+        sample_cells = sorted(int(c) for c in pd.unique(samples["cell"]))
+        shown = figures.cells_to_draw(sample_cells, MAX_SERIES_CELLS)
+        if len(shown) < len(sample_cells):
+            blocks.append(_Block("p", f"{len(shown)} of the {len(sample_cells)} cells, spread "
+                                      f"over the sweep: cells {', '.join(map(str, shown))}."))
+        for cell in shown:
+            label = _cell_label(table[table["cell"] == cell].iloc[0], axes) if (
+                table["cell"] == cell).any() else f"cell {cell}"  # fmt: skip
+            control_on = entries.get(cell, {}).get("control_on")
+            try:
+                control_on = float(control_on)
+            except (TypeError, ValueError):
+                control_on = None
             row_text = []
             for index in sorted(samples[samples["cell"] == cell]["trajectory"].unique())[:3]:
                 rows = table[(table["cell"] == cell) & (table["trajectory"] == index)]
                 row_text.append(f"trajectory {index}: " + ", ".join(
-                    f"{r.controller} {'converged' if r.converged else 'did not converge'}"
+                    f"{r.controller} " + ("converged" if r.converged else (
+                        "did not converge" if r.status == "OK" else f"stopped ({r.status})"))
                     for r in rows.itertuples()))  # fmt: skip
-            blocks.append(_Block("figure", f"x1(t) in {label}, the UPO dashed; "
-                                 + "; ".join(row_text) + ".", path=path))  # fmt: skip
+            _figure(blocks, lambda cell=cell, label=label, control_on=control_on:
+                    figures.time_series(samples, cell, figures_dir / f"samples_cell{cell}.png",
+                                        context, title=label, control_on=control_on),
+                    f"x1(t) in {label} (cell {cell}), the UPO dashed, the controllers switched on "
+                    f"at the dash-dotted line; " + "; ".join(row_text) + ".")  # fmt: skip
 
+    error_words = "maximum error over the steady window" if has_max else \
+        "steady-state error (RMS)"  # fmt: skip
     blocks.append(_Block("h2", f"Worst cases ({k_worst} per controller)"))
-    blocks.append(_Block("p", "Stopped runs first, then runs that never converged, then the "
-                         "largest steady-state error. Each line's command replays it with the "
-                         "full time series and figures."))  # fmt: skip
-    sampled = [c for c in table.columns if c.startswith(("theta", "x0_", "disturbance1_"))]
-    columns = ["controller", "cell", "trajectory", "status", "steady_state_error",
-               "convergence_time", *sampled]  # fmt: skip
-    blocks.append(_Block("table", table=worst[columns].map(_format_cell)))
-    blocks.append(_Block("code", "\n".join(worst["replay"])))
+    blocks.append(_Block("p", (
+        f"Stopped runs first, then runs that never converged, then the largest {error_words}. "
+        "A run converged when its maximum error over the steady window is below the tolerance, so "
+        "a run with an RMS error below the tolerance can be here as not converged"
+        + (": its maximum is in the next column." if has_max else ".")
+        + " Each command replays one run with its full time series and figures, from any "
+        "directory.")))  # fmt: skip
+    blocks.append(_Block("table", table=_worst_table(worst, table, tolerance)))
+    if len(worst):
+        blocks.append(_Block("code", "\n".join(worst["replay"])))
 
     (store / "report.md").write_text(_markdown(blocks, store))
-    (store / "report.html").write_text(_html(blocks, manifest["study"]))
+    (store / "report.html").write_text(_html(blocks, study))
     written += [store / "report.md", store / "report.html"]
-    written += sorted(figures_dir.glob("*.png"))
+    written += [block.path for block in blocks if block.kind == "figure"]
     return written
 
 
-def _format_difference(value):
-    if isinstance(value, (float, np.floating)) and math.isinf(value):
-        return "+inf" if value > 0 else "-inf"
-    return _format_cell(value)
-
-
-def _format_cell(value):
-    if isinstance(value, (float, np.floating)):
-        return _number(float(value))
-    return value
-
-
 def _markdown_table(frame: pd.DataFrame) -> str:
-    header = "| " + " | ".join(str(c) for c in frame.columns) + " |"
+    def cell(value) -> str:
+        return str(value).replace("|", "\\|").replace("\n", " ")
+
+    header = "| " + " | ".join(cell(c) for c in frame.columns) + " |"
     rule = "| " + " | ".join("---" for _ in frame.columns) + " |"
-    body = ["| " + " | ".join(str(v) for v in row) + " |" for row in frame.itertuples(index=False)]
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in frame.itertuples(index=False)]
     return "\n".join([header, rule, *body])
 
 
@@ -302,17 +595,22 @@ def _markdown(blocks: list[_Block], store: Path) -> str:
         elif block.kind == "table":
             out.append(_markdown_table(block.table))
         elif block.kind == "figure":
-            out.append(f"![{block.path.stem}]({block.path.relative_to(store)})\n\n{block.text}")
+            out.append(f"![{block.path.stem}]({block.path.relative_to(store).as_posix()})\n\n"
+                       f"{block.text}")  # fmt: skip
         elif block.kind == "code":
             out.append(f"```\n{block.text}\n```")
     return "\n\n".join(out) + "\n"
 
 
+# tables sit in a container that scrolls sideways: the page itself never gets wider than the
+# window, whatever the number of columns (sampled parameters, sweep axes)
 _STYLE = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em
-auto;padding:0 1em;color:#222;line-height:1.45}table{border-collapse:collapse;font-size:0.85em;
-margin:1em 0}td,th{border:1px solid #ccc;padding:3px 6px;text-align:left}th{background:#f2f2f2}
-img{max-width:100%}figure{margin:1.5em 0}figcaption{font-size:0.92em;color:#333}pre{background:
-#f6f6f6;padding:0.8em;overflow-x:auto;font-size:0.85em}code{background:#f2f2f2}"""
+auto;padding:0 1em;color:#222;line-height:1.45}.table{overflow-x:auto;max-width:100%;margin:1em 0}
+table{border-collapse:collapse;font-size:0.78em}td,th{border:1px solid #ccc;padding:3px 5px;
+text-align:left;vertical-align:top}th{background:#f2f2f2;font-weight:600}td{white-space:nowrap}
+img{max-width:100%;height:auto}figure{margin:1.5em 0}figcaption{font-size:0.92em;color:#333}
+pre{background:#f6f6f6;padding:0.8em;overflow-x:auto;font-size:0.8em}code{background:#f2f2f2;
+overflow-wrap:anywhere}p{overflow-wrap:break-word}"""
 
 
 def _inline(text: str) -> str:
@@ -322,15 +620,17 @@ def _inline(text: str) -> str:
 
 
 def _html(blocks: list[_Block], title: str) -> str:
-    out = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>"
-           f"{html.escape(title)}</title><style>{_STYLE}</style></head><body>"]  # fmt: skip
+    out = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><meta name='viewport' "
+           f"content='width=device-width, initial-scale=1'><title>{html.escape(title)}</title>"
+           f"<style>{_STYLE}</style></head><body>"]  # fmt: skip
     for block in blocks:
         if block.kind in ("h1", "h2"):
             out.append(f"<{block.kind}>{html.escape(block.text)}</{block.kind}>")
         elif block.kind == "p":
             out.append(f"<p>{_inline(block.text)}</p>")
         elif block.kind == "table":
-            out.append(block.table.to_html(index=False, escape=True, border=0))
+            out.append("<div class='table' style='overflow-x:auto'>"
+                       + block.table.to_html(index=False, escape=True, border=0) + "</div>")
         elif block.kind == "figure":
             data = base64.b64encode(block.path.read_bytes()).decode()
             out.append(f"<figure><img alt='{html.escape(block.path.stem)}' "

@@ -93,9 +93,11 @@ def wilson_size(p: float, epsilon: float, z: float = Z95) -> int:
 def paired(first, second, seed: int) -> dict:
     """Per-scenario comparison of two controllers' values (lower is better; NaN = never)."""
     a, b = _censored(first), _censored(second)
-    with np.errstate(invalid="ignore"):  # inf - inf: both never, a tie (0)
+    # inf - inf: both never, a tie (0); two huge finite values may differ by more than the
+    # largest float: that difference is +-inf, and is left out of the Wilcoxon test below
+    with np.errstate(invalid="ignore", over="ignore"):
         difference = np.where(np.isinf(a) & np.isinf(b) & (a == b), 0.0, a - b)
-    both = np.isfinite(a) & np.isfinite(b)
+    both = np.isfinite(a) & np.isfinite(b) & np.isfinite(difference)
     out = {
         "scenarios": int(a.size),
         "first_better": float(np.mean(a < b)) if a.size else math.nan,

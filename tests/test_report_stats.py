@@ -67,3 +67,80 @@ def test_paired_comparison():
     shifted = stats.paired(a, a + 0.5, seed=2)
     assert shifted["wilcoxon_p"] < 1e-6
     assert shifted["median_difference_low"] <= -0.5 <= shifted["median_difference_high"]
+
+
+# --- bootstrap streams keyed by (seed, cell, controller, metric) ---------------------------------
+
+def _synthetic_table():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import report_tables
+
+    # many trajectories: the bootstrap bounds then move with the stream (with few, the same order
+    # statistic is the 2.5 % point of almost every stream, and a changed seed could go unseen)
+    return report_tables.table(cells=3, trajectories=400, controllers=("adaptive", "linear",
+                                                                        "pyragas"))  # fmt: skip
+
+
+def _intervals(frame):
+    return frame[[c for c in frame.columns if c.endswith(("_low", "_high"))]]
+
+
+def test_adding_a_column_or_a_metric_changes_no_interval():
+    import pandas as pd
+
+    from fomc.report import aggregate
+
+    table = _synthetic_table()
+    before = aggregate.summary(table, seed=11)
+    # a new table column, and a new sweep-like (dotted) column that the summary copies first
+    wider = table.assign(extra_column=1.0, **{"plant.extra_axis": 1.0})
+    after = aggregate.summary(wider, seed=11)
+    pd.testing.assert_frame_equal(_intervals(before), _intervals(after), check_exact=True)
+    # a table without the maximum (an old store) has the same intervals for the other metrics
+    older = aggregate.summary(table.drop(columns=["steady_state_error_max",
+                                                  "periodicity_error_max"]), seed=11)
+    pd.testing.assert_frame_equal(_intervals(older), _intervals(before)[_intervals(older).columns],
+                                  check_exact=True)  # fmt: skip
+    for build in (aggregate.paired, lambda t, seed: aggregate.robustness(
+            t, "uncertainty.disturbance.amplitude.high", seed)):  # fmt: skip
+        pd.testing.assert_frame_equal(_intervals(build(table, seed=11)),
+                                      _intervals(build(wider, seed=11)), check_exact=True)
+
+
+def test_the_same_cell_controller_and_metric_give_the_same_interval():
+    import pandas as pd
+
+    from fomc.report import aggregate
+
+    table = _synthetic_table()
+    full = aggregate.summary(table, seed=5).set_index(["cell", "controller"])
+    # one cell alone, its controllers in another order: the same streams, the same intervals
+    alone = table[table["cell"] == 2]
+    alone = pd.concat([alone[alone["controller"] == c] for c in ("pyragas", "linear", "adaptive")])
+    part = aggregate.summary(alone, seed=5).set_index(["cell", "controller"])
+    pd.testing.assert_frame_equal(_intervals(part), _intervals(full).loc[part.index],
+                                  check_exact=True)  # fmt: skip
+    # and a different seed, or another metric of the same values, is another stream
+    other = aggregate.summary(table, seed=6).set_index(["cell", "controller"])
+    assert not _intervals(other).equals(_intervals(full))
+    streams = {aggregate._seed(5, "summary", cell, controller, metric)
+               for cell in (0, 1) for controller in ("adaptive", "linear")
+               for metric in aggregate.METRICS}  # fmt: skip
+    assert len(streams) == 2 * 2 * len(aggregate.METRICS)
+
+
+def test_the_seed_key_is_stable_across_runs_and_types():
+    import numpy as np
+
+    from fomc.report import aggregate
+
+    # a fixed value: the stream of (seed 0, summary, cell 1, adaptive, convergence_time) must not
+    # move between Python processes (no hash randomisation) or fomc versions
+    assert aggregate._seed(0, "summary", 1, "adaptive", "convergence_time") == \
+        aggregate._seed(0, "summary", np.int64(1), "adaptive", "convergence_time")  # fmt: skip
+    assert aggregate._seed(3, "robustness", "x", 0.2, "linear", "e") == \
+        aggregate._seed(3, "robustness", "x", np.float64(0.2), "linear", "e")  # fmt: skip
+    assert aggregate._seed(0, "summary", 1, "adaptive", "convergence_time") == 2904593123

@@ -1,8 +1,7 @@
-"""The report of a study: files, numbers read off the data, a self-contained HTML page."""
+"""The report of a study run by the engine: files, numbers read off the data, a self-contained
+HTML page. (The report on synthetic stores: test_report_divergence, _words, _figures, _browser.)"""
 
 import re
-import shutil
-import subprocess
 import sys
 
 import pandas as pd
@@ -28,7 +27,8 @@ def test_report_files(store):
     for name in ("report.md", "report.html", "summary.csv", "paired.csv", "worst_cases.csv"):
         assert (store / name).stat().st_size > 0, name
     figures = sorted(p.name for p in (store / "figures").glob("*.png"))
-    assert "convergence_time_ecdf.png" in figures and "paired_steady_state_error.png" in figures
+    assert "convergence_time_ecdf.png" in figures and "paired_adaptive_vs_linear.png" in figures
+    assert "periodicity_time_ecdf.png" in figures
     assert any(name.startswith("robustness_") for name in figures)
     summary = pd.read_csv(store / "summary.csv")
     assert len(summary) == 4  # 2 cells x 2 controllers
@@ -44,7 +44,8 @@ def test_the_words_are_the_data(store):
         assert f"{row['controller']} converged to the UPO in {share}" in text
     worst = pd.read_csv(store / "worst_cases.csv")
     for command in worst["replay"]:
-        assert command in text and command.startswith("fomc simulate --from ")
+        assert command in text
+        assert command.startswith(f"fomc simulate --from {store.resolve()} --cell ")
 
 
 def test_html_is_self_contained(store):
@@ -53,22 +54,3 @@ def test_html_is_self_contained(store):
     images = re.findall(r"src='data:image/png;base64,", page)
     assert len(images) == len(list((store / "figures").glob("*.png")))
     assert page.startswith("<!DOCTYPE html>") and page.rstrip().endswith("</html>")
-
-
-CHROMIUM = next(
-    (shutil.which(name) for name in ("chromium", "chromium-browser", "google-chrome",
-                                     "google-chrome-stable") if shutil.which(name)), None,
-)  # fmt: skip
-
-
-@pytest.mark.skipif(CHROMIUM is None, reason="no Chromium here: the browser check is skipped")
-def test_the_report_renders_in_a_real_browser(store, tmp_path):
-    shot = tmp_path / "page.png"
-    page = (store / "report.html").as_uri()
-    common = [CHROMIUM, "--headless", "--disable-gpu", "--no-sandbox", "--hide-scrollbars"]
-    dom = subprocess.run([*common, "--dump-dom", page], capture_output=True, text=True, timeout=120)
-    assert dom.returncode == 0 and "<h1>Study tiny</h1>" in dom.stdout
-    assert dom.stdout.count("<img") == len(list((store / "figures").glob("*.png")))
-    subprocess.run([*common, f"--screenshot={shot}", "--window-size=1200,3000", page],
-                   capture_output=True, timeout=120, check=True)  # fmt: skip
-    assert shot.stat().st_size > 10_000  # a page with content, not a blank one

@@ -101,8 +101,9 @@ def test_all_diverged_figures_say_why_they_are_missing(tmp_path):
     assert "figures/robustness_uncertainty.disturbance.amplitude.high.png" in text
     assert "linear stopped (OUT_OF_BOUNDS)" in text and "linear stopped (NON_FINITE)" in text
     # the stopped runs are counted and shown
-    assert "48 of 48 runs stopped before the horizon (24 left the state bounds (OUT_OF_BOUNDS)" \
-        in text  # fmt: skip
+    assert "48 of 48 runs stopped before the horizon: 24 left the state bounds (OUT_OF_BOUNDS), " \
+        "24 became non-finite (NON_FINITE)." in text  # fmt: skip
+    assert "12 of its 12 runs stopped (6 OUT_OF_BOUNDS, 6 NON_FINITE)" in text
     assert "| disturbance amplitude bound = 0 | adaptive | 12 | 0 | 6 | 6 | 0 |" in text
 
 

@@ -202,7 +202,7 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
         panel.set_ylim(0, 1.02)
         panel.set_xlabel(label)
         panel.set_ylabel("share of scenarios")
-        panel.set_title(cell_title(table, cell, axes), fontsize=9)
+        panel.set_title(textwrap.fill(cell_title(table, cell, axes), 52), fontsize=8)
         if log:
             panel.set_xscale("log")
         panel.grid(alpha=0.3)

@@ -137,9 +137,12 @@ def _headline(summary: pd.DataFrame, axes: list[str], has_max: bool) -> pd.DataF
     return pd.DataFrame(rows)
 
 
-def _stop_text(runs: pd.DataFrame) -> str:
+def _stop_text(runs: pd.DataFrame, words: bool = False) -> str:
+    """"2 OUT_OF_BOUNDS, 1 NON_FINITE"; with ``words``, "2 left the state bounds (OUT_OF_BOUNDS),
+    ..."."""
     counts = runs["status"].value_counts()
-    return ", ".join(f"{int(counts[s])} {STOP_WORDS[s]} ({s})" for s in STOP_WORDS if s in counts)
+    return ", ".join(f"{int(counts[s])} " + (f"{STOP_WORDS[s]} ({s})" if words else s)
+                     for s in STOP_WORDS if s in counts)  # fmt: skip
 
 
 def _cell_sentences(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str],
@@ -177,10 +180,12 @@ def _cell_sentences(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str],
                              f"{_number(aggregate.median(largest))}; their RMS error, median "
                              f"{rms}, averages over the window)")  # fmt: skip
                 else:
+                    rms_value = aggregate.median(runs.loc[periodic_only, "steady_state_error"])
                     text += (f": periodic, but their distance to the UPO reached the tolerance "
                              f"{tolerance:g} somewhere in the steady window (this store has only "
-                             f"the RMS error, median {rms} over these runs: an average over the "
-                             "window, which can be below the tolerance)")  # fmt: skip
+                             f"the RMS error, median {rms} over these runs" + (
+                                 ": an average over the window, which can be below the tolerance)"
+                                 if rms_value < tolerance else ", above the tolerance too)"))
             stopped = int(row["stopped"])
             if stopped:
                 text += (f"; {stopped} of its {n} runs stopped ({_stop_text(runs)}): their errors "
@@ -197,9 +202,12 @@ def _metric_words(metric: str) -> str:
         metric, metric.replace("_", " "))  # fmt: skip
 
 
-def _paired_sentences(paired: pd.DataFrame) -> list[str]:
-    out = []
-    for (first, second, metric), group in paired.groupby(["first", "second", "metric"], sort=False):
+def _pair_sentence(paired: pd.DataFrame, first: str, second: str) -> str:
+    """One sentence per pair of controllers: per metric, who is better how often (pooled over
+    cells, weighted by scenarios) and in how many cells the Wilcoxon test rejects."""
+    parts = []
+    mine = paired[(paired["first"] == first) & (paired["second"] == second)]
+    for metric, group in mine.groupby("metric", sort=False):
         weights = group["scenarios"].to_numpy(dtype=float)
         if weights.sum() == 0:
             continue
@@ -209,15 +217,17 @@ def _paired_sentences(paired: pd.DataFrame) -> list[str]:
 
         significant = int((group["wilcoxon_p"] < 0.05).sum())
         tested = int(group["wilcoxon_p"].notna().sum())
-        out.append(
-            f"{_metric_words(metric)}: {first} is better than {second} on "
-            f"{_share(mean('first_better'))} of the paired scenarios, worse on "
-            f"{_share(mean('second_better'))}, tied on {_share(mean('ties'))} (both never "
-            f"converging, or both stopped, counts as a tie); the Wilcoxon signed-rank test on the "
-            f"scenarios where both are finite rejects equal medians at 5 % in {significant} of "
-            f"{tested} cell(s) where it could be run."
-        )
-    return out
+        parts.append(f"{_metric_words(metric)}: {first} better on {_share(mean('first_better'))} "
+                     f"of the scenarios, worse on {_share(mean('second_better'))}, tied on "
+                     f"{_share(mean('ties'))}; Wilcoxon rejects equal medians at 5 % in "
+                     f"{significant} of {tested} cell(s)")  # fmt: skip
+    return f"{first} vs {second}: " + "; ".join(parts) + "." if parts else ""
+
+
+def _difference(value) -> str:
+    """A paired difference: +inf where only the second got a value (the first never did, or
+    stopped), -inf the other way round."""
+    return _number(value, "+inf")
 
 
 def _paired_table(paired: pd.DataFrame, axes: list[str], summary: pd.DataFrame) -> pd.DataFrame:
@@ -231,9 +241,10 @@ def _paired_table(paired: pd.DataFrame, axes: list[str], summary: pd.DataFrame) 
             "first better": _share(row["first_better"]),
             "second better": _share(row["second_better"]),
             "ties": _share(row["ties"]),
-            "median difference (first - second) [95 % CI]": _interval(
-                row["median_difference"], row["median_difference_low"],
-                row["median_difference_high"]).replace("not reached", "+inf"),
+            "median difference (first - second) [95 % CI]": (
+                f"{_difference(row['median_difference'])} "
+                f"[{_difference(row['median_difference_low'])}, "
+                f"{_difference(row['median_difference_high'])}]"),
             "Wilcoxon p": _number(row["wilcoxon_p"]),
         })  # fmt: skip
     return pd.DataFrame(rows)
@@ -416,9 +427,10 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     blocks.append(_Block("h2", "Runs that stopped"))
     if len(stopped):
         blocks.append(_Block("p", (
-            f"{len(stopped)} of {len(table)} runs stopped before the horizon ({_stop_text(table)})"
-            "; they are counted in every share above as not converged, their times as never, and "
-            "they have no steady-state error (n/a), so the error figures show the other runs.")))
+            f"{len(stopped)} of {len(table)} runs stopped before the horizon: "
+            f"{_stop_text(table, words=True)}. They are counted in every share above as not "
+            "converged, their times as never, and they have no steady-state error (n/a), so the "
+            "error figures show the other runs.")))
         blocks.append(_Block("table", table=_stopped_table(summary, table, axes)))
     else:
         blocks.append(_Block("p", f"None: all {len(table)} runs reached the horizon."))
@@ -496,10 +508,20 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
                 table, first, second, figures_dir / name, context, metric=metric, what=words,
                 tolerance=single[0] if len(single) == 1 else None),
                 f"{first} against {second}, each point one scenario ({words}, log-log); below "
-                "the diagonal the first is better." + (
+                "the diagonal the first is better." + ((
                     " The dotted lines are the tolerance: left of / below them a run converged."
-                    if has_max and len(single) == 1 else ""))  # fmt: skip
-        blocks.append(_Block("p", " ".join(_paired_sentences(paired))))
+                    if has_max else " The dotted lines are the tolerance: right of / above them "
+                    "a run did not converge (below them it may not have either: the rule is on "
+                    "the maximum, which this store lacks).") if len(single) == 1 else ""))
+            sentence = _pair_sentence(paired, first, second)
+            if sentence:
+                blocks.append(_Block("p", sentence))
+        blocks.append(_Block("p", (
+            "Ties: both never converged, or both stopped. The Wilcoxon signed-rank test uses the "
+            "scenarios where both values are finite, in cells with at least 10 of them. In the "
+            "table, a median difference of +inf means that in most scenarios only the second "
+            "controller got a value (the first never converged, or stopped); -inf the other way "
+            "round.")))
         blocks.append(_Block("table", table=_paired_table(paired, axes, summary)))
 
     for axis in axes:
@@ -607,7 +629,7 @@ def _markdown(blocks: list[_Block], store: Path) -> str:
 _STYLE = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em
 auto;padding:0 1em;color:#222;line-height:1.45}.table{overflow-x:auto;max-width:100%;margin:1em 0}
 table{border-collapse:collapse;font-size:0.78em}td,th{border:1px solid #ccc;padding:3px 5px;
-text-align:left;vertical-align:top}th{background:#f2f2f2;font-weight:600}td{white-space:nowrap}
+text-align:left;vertical-align:top}th{background:#f2f2f2;font-weight:600}td{min-width:3em}
 img{max-width:100%;height:auto}figure{margin:1.5em 0}figcaption{font-size:0.92em;color:#333}
 pre{background:#f6f6f6;padding:0.8em;overflow-x:auto;font-size:0.8em}code{background:#f2f2f2;
 overflow-wrap:anywhere}p{overflow-wrap:break-word}"""
@@ -629,8 +651,11 @@ def _html(blocks: list[_Block], title: str) -> str:
         elif block.kind == "p":
             out.append(f"<p>{_inline(block.text)}</p>")
         elif block.kind == "table":
-            out.append("<div class='table' style='overflow-x:auto'>"
-                       + block.table.to_html(index=False, escape=True, border=0) + "</div>")
+            table = block.table.to_html(index=False, escape=True, border=0)
+            # long column names (disturbance1_amplitude) may break after _ and . in the header
+            table = re.sub(r"<th>([^<]*)</th>", lambda m: "<th>" + re.sub(
+                r"([_.])", r"\1<wbr>", m.group(1)) + "</th>", table)  # fmt: skip
+            out.append(f"<div class='table' style='overflow-x:auto'>{table}</div>")
         elif block.kind == "figure":
             data = base64.b64encode(block.path.read_bytes()).decode()
             out.append(f"<figure><img alt='{html.escape(block.path.stem)}' "

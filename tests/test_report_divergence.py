@@ -114,3 +114,12 @@ def test_huge_finite_values_keep_their_numbers(tmp_path):
     worst = pd.read_csv(store / "worst_cases.csv")
     assert (worst["steady_state_error_max"].dropna() == 1.79e308).any()  # not clipped in data
     assert "1.79e+308" in (store / "report.md").read_text()
+
+
+def test_no_worst_cases_asked_for(tmp_path):
+    store = report_tables.store(tmp_path / "store", report_tables.table())
+    build(store, k_worst=0)
+    text = (store / "report.md").read_text()
+    assert "## Worst cases (0 per controller)\n\nStopped runs first" in text
+    assert text.rstrip().endswith("None listed (0 per controller asked for).")
+    assert pd.read_csv(store / "worst_cases.csv").empty

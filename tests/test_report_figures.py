@@ -140,6 +140,11 @@ def test_many_cells_draw_a_stated_selection(tmp_path, drawn):
     assert series == sorted(f"samples_cell{c}.png" for c in (0, 4, 8, 11, 15, 19))
     text = (tmp_path / "store" / "report.md").read_text()
     assert "6 of the 20 cells, spread over the sweep: cells 0, 4, 8, 11, 15, 19." in text
+    assert "The table shows 6 of the 20 cells, spread over the sweep (cells 0, 4, 8, 11, 15, 19)" \
+        in text  # fmt: skip
+    paired_rows = [line for line in text.split("## Paired")[1].split("## Robustness")[0]
+                   .splitlines() if line.startswith("| disturbance")]  # fmt: skip
+    assert len(paired_rows) == 6 * 3  # 6 cells x 3 metrics, one pair
     assert "cells 0, 4, 8, 11, 15, 19 of 20 shown" in " ".join(
         drawn["convergence_time_ecdf.png"]["title"].split())  # fmt: skip
 

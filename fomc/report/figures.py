@@ -268,6 +268,7 @@ def robustness(curves: pd.DataFrame, axis: str, path: Path, context: Context, *,
     figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.9))
     _, labels = _positions(curves[axis].to_list())
     drawn_errors = 0
+    # with the maximum: it solid with filled markers, the RMS dashed with open ones
     errors = [("error_max", "-", "max"), ("error", "--", "RMS")] if "error_max_median" in curves \
         else [("error", "-", "RMS")]  # fmt: skip
     for controller in controllers:
@@ -287,7 +288,9 @@ def robustness(curves: pd.DataFrame, axis: str, path: Path, context: Context, *,
                 continue
             drawn_errors += 1
             right.plot(x[shown], np.clip(median[shown], 1 / DRAW_LIMIT, DRAW_LIMIT), "o" + style,
-                       color=tint, label=f"{controller} ({name})")  # fmt: skip
+                       color=tint, label=f"{controller} ({name})",
+                       markerfacecolor=tint if name == "max" or len(errors) == 1 else "white"
+                       )  # fmt: skip
             low = part[f"{prefix}_low"].to_numpy(dtype=float)
             high = part[f"{prefix}_high"].to_numpy(dtype=float)
             band = np.isfinite(low) & np.isfinite(high) & (low > 0)
@@ -306,7 +309,7 @@ def robustness(curves: pd.DataFrame, axis: str, path: Path, context: Context, *,
             right.axhline(tolerance, **TOLERANCE_STYLE, label=f"tolerance {tolerance:g}")
         right.set_yscale("log")
     else:
-        right.text(0.5, 0.5, "no finite median error\n(most runs stopped)", ha="center",
+        right.text(0.5, 0.5, "no finite positive median error\n(see the text)", ha="center",
                    va="center", transform=right.transAxes, fontsize=9)  # fmt: skip
     for panel in (left, right):
         panel.set_xlabel(axis_label(axis), fontsize=8)

@@ -522,7 +522,13 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
             "table, a median difference of +inf means that in most scenarios only the second "
             "controller got a value (the first never converged, or stopped); -inf the other way "
             "round.")))
-        blocks.append(_Block("table", table=_paired_table(paired, axes, summary)))
+        shown = figures.cells_to_draw(cells)
+        if len(shown) < len(cells):
+            blocks.append(_Block("p", f"The table shows {len(shown)} of the {len(cells)} cells, "
+                                      f"spread over the sweep (cells {', '.join(map(str, shown))});"
+                                      " paired.csv has them all."))  # fmt: skip
+        blocks.append(_Block("table", table=_paired_table(
+            paired[paired["cell"].isin(shown)], axes, summary)))
 
     for axis in axes:
         curves = aggregate.robustness(table, axis, seed)
@@ -584,9 +590,11 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         + (": its maximum is in the next column." if has_max else ".")
         + " Each command replays one run with its full time series and figures, from any "
         "directory.")))  # fmt: skip
-    blocks.append(_Block("table", table=_worst_table(worst, table, tolerance)))
     if len(worst):
+        blocks.append(_Block("table", table=_worst_table(worst, table, tolerance)))
         blocks.append(_Block("code", "\n".join(worst["replay"])))
+    else:
+        blocks.append(_Block("p", "None listed (0 per controller asked for)."))
 
     (store / "report.md").write_text(_markdown(blocks, store))
     (store / "report.html").write_text(_html(blocks, study))
@@ -629,7 +637,7 @@ def _markdown(blocks: list[_Block], store: Path) -> str:
 _STYLE = """body{font-family:system-ui,-apple-system,Segoe UI,sans-serif;max-width:1100px;margin:2em
 auto;padding:0 1em;color:#222;line-height:1.45}.table{overflow-x:auto;max-width:100%;margin:1em 0}
 table{border-collapse:collapse;font-size:0.78em}td,th{border:1px solid #ccc;padding:3px 5px;
-text-align:left;vertical-align:top}th{background:#f2f2f2;font-weight:600}td{min-width:3em}
+text-align:left;vertical-align:top}th{background:#f2f2f2;font-weight:600}td{min-width:4em}
 img{max-width:100%;height:auto}figure{margin:1.5em 0}figcaption{font-size:0.92em;color:#333}
 pre{background:#f6f6f6;padding:0.8em;overflow-x:auto;font-size:0.8em}code{background:#f2f2f2;
 overflow-wrap:anywhere}p{overflow-wrap:break-word}"""
@@ -655,6 +663,7 @@ def _html(blocks: list[_Block], title: str) -> str:
             # long column names (disturbance1_amplitude) may break after _ and . in the header
             table = re.sub(r"<th>([^<]*)</th>", lambda m: "<th>" + re.sub(
                 r"([_.])", r"\1<wbr>", m.group(1)) + "</th>", table)  # fmt: skip
+            table = table.replace(" %", "&nbsp;%")  # "25.0 %" on one line
             out.append(f"<div class='table' style='overflow-x:auto'>{table}</div>")
         elif block.kind == "figure":
             data = base64.b64encode(block.path.read_bytes()).decode()

@@ -33,6 +33,16 @@ def _huge(frame: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
+def _no_reference(frame: pd.DataFrame) -> pd.DataFrame:
+    """metrics.reference = "own": a third of the runs found no orbit; no tracking metrics."""
+    frame = frame.copy()
+    lost = (frame["trajectory"] % 3 == 1) & (frame["status"] == "OK")
+    frame.loc[lost, "reference_found"] = False
+    frame.loc[lost, ["converged"]] = False
+    frame.loc[lost, ["convergence_time", "steady_state_error", "steady_state_error_max"]] = np.nan
+    return frame
+
+
 def _zero_errors(frame: pd.DataFrame) -> pd.DataFrame:
     frame = frame.copy()
     for column in ("steady_state_error", "steady_state_error_max"):
@@ -59,9 +69,12 @@ CASES = {
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")
-@pytest.mark.parametrize("name", [*CASES, "huge finite values", "errors exactly zero"])
+@pytest.mark.parametrize("name", [*CASES, "huge finite values", "errors exactly zero",
+                                  "no reference orbit for some"])
 def test_every_study_gets_its_full_report(tmp_path, name):
-    if name == "huge finite values":
+    if name == "no reference orbit for some":
+        frame = _no_reference(report_tables.table(stopped=0.25))
+    elif name == "huge finite values":
         frame = _huge(report_tables.table(stopped=0.25))
     elif name == "errors exactly zero":
         frame = _zero_errors(report_tables.table())
@@ -84,6 +97,9 @@ def test_every_study_gets_its_full_report(tmp_path, name):
         assert f"{stopped} of {len(frame)} runs stopped before the horizon" in text
     else:
         assert f"None: all {len(frame)} runs reached the horizon." in text
+    lost = int((~frame["reference_found"] & (frame["status"] == "OK")).sum())
+    assert (f"{lost} of the runs that reached the horizon found no reference orbit" in text) == \
+        bool(lost)  # fmt: skip
     summary = pd.read_csv(store / "summary.csv")
     assert len(summary) == frame.groupby(["cell", "controller"]).ngroups
     assert summary["stopped"].sum() == stopped

@@ -78,8 +78,9 @@ def _share(p, low=None, high=None) -> str:
     return text
 
 
-# an error quantile at +inf: at least that share of the runs stopped (their error counts as +inf)
-ERROR_INFINITY = "inf (stopped)"
+# an error quantile at +inf: it falls on a run without an error value (it stopped, or found no
+# reference orbit of its own), which counts as +inf
+ERROR_INFINITY = "inf (no value)"
 
 
 def _error(value) -> str:
@@ -375,9 +376,9 @@ def _definitions(tolerance_text: str, has_max: bool) -> str:
         "control gain (SINGULAR) before the horizon; its errors are n/a and it counts as not "
         "converged. Intervals: Wilson for shares, percentile bootstrap (2000 resamples) for "
         "medians; a scenario that never converged counts as +infinity, so a median is 'not "
-        "reached' when fewer than half converge, and a stopped run's error counts as +infinity "
-        f"('{ERROR_INFINITY}' where the quantile falls on one). In the tables 'never' and 'not "
-        "reached' are +infinity, 'n/a' is not a number."
+        "reached' when fewer than half converge, and a run without an error (stopped, or no "
+        f"reference orbit) counts as +infinity ('{ERROR_INFINITY}' where a quantile falls on "
+        "one). In the tables 'never' and 'not reached' are +infinity, 'n/a' is not a number."
     )
 
 
@@ -434,6 +435,14 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         blocks.append(_Block("table", table=_stopped_table(summary, table, axes)))
     else:
         blocks.append(_Block("p", f"None: all {len(table)} runs reached the horizon."))
+    if "reference_found" in table:
+        unreferenced = int(((table["status"] == "OK") & ~table["reference_found"].astype(bool))
+                           .sum())  # fmt: skip
+        if unreferenced:
+            blocks.append(_Block("p", (
+                f"{unreferenced} of the runs that reached the horizon found no reference orbit of "
+                "their own (metrics.reference = \"own\"): their tracking errors are n/a, they "
+                "count as not converged, and as +infinity in the error quantiles.")))
 
     half = summary["success_half_width"]
     blocks.append(_Block("h2", "Is the study big enough?"))

@@ -217,3 +217,22 @@ def test_tables_sit_in_a_container_that_scrolls(tmp_path):
     tables = page.count("<table")
     assert tables >= 4
     assert page.count("<div class='table' style='overflow-x:auto'><table") == tables
+
+
+def test_every_curve_lies_inside_its_panel(tmp_path, drawn):
+    """One converged run in one cell and none in the other (a panel with no data must not impose
+    its empty 0..1 range on the shared axis)."""
+    frame = report_tables.table(trajectories=4)
+    frame["converged"] = False
+    frame["convergence_time"] = np.nan
+    frame.loc[(frame["cell"] == 1) & (frame["trajectory"] == 0) & (frame["controller"] == "linear"),
+              ["converged", "convergence_time"]] = [True, 2.37]  # fmt: skip
+    build(report_tables.store(tmp_path / "store", frame))
+    for name, figure in drawn.items():
+        if not name.endswith("_ecdf.png"):
+            continue
+        for panel in figure["panels"]:
+            low, high = sorted(panel["xlim"])
+            for label, (_, x) in panel["lines"].items():
+                assert np.all((x >= low) & (x <= high)), (name, label, x, panel["xlim"])
+    assert drawn["convergence_time_ecdf.png"]["panels"][1]["xlim"][1] > 2.37

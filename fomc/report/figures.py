@@ -182,6 +182,8 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
             curves[cell, controller] = (np.sort(_drawable(values, log)), len(values))
     if not any(values.size for values, _ in curves.values()):
         raise NotDrawn(nothing or f"no run {reached}, so there is no {what} to draw")
+    drawn = np.concatenate([values for values, _ in curves.values()])
+    right = drawn.max()  # every curve runs on to here at its final share
     figure, panels = _panels(len(cells))
     for panel, cell in zip(panels, cells, strict=True):
         missing = []
@@ -191,8 +193,8 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
                 missing.append(controller)
                 continue
             share = np.arange(1, values.size + 1) / max(total, 1)
-            # start the curve at 0 at its first value: a step, not a floating segment
-            panel.step(np.r_[values[0], values], np.r_[0.0, share], where="post",
+            # from 0 at its first value (a step, not a floating segment) to its final share
+            panel.step(np.r_[values[0], values, right], np.r_[0.0, share, share[-1]], where="post",
                        color=colour(controller),
                        label=f"{controller} ({values.size}/{total} {reached})")  # fmt: skip
         if tolerance is not None:
@@ -205,6 +207,9 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
         panel.set_title(textwrap.fill(cell_title(table, cell, axes), 52), fontsize=8)
         if log:
             panel.set_xscale("log")
+        elif drawn.min() >= 0:  # times after switch-on: from 0 (set both ends: a limit set
+            # switches autoscaling off, and an empty panel would impose its default 0..1)
+            panel.set_xlim(0, right * 1.04 if right > 0 else 1.0)
         panel.grid(alpha=0.3)
         if len(missing) == len(controllers):
             panel.text(0.5, 0.5, f"no run {reached}", transform=panel.transAxes,

@@ -461,8 +461,8 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         table, "convergence_time", "convergence time [s after switch-on]",
         figures_dir / "convergence_time_ecdf.png", axes, context, what="convergence time",
         reached="converged"),
-        "Share of scenarios converged to the UPO by a given time after switch-on; where a curve "
-        "ends is the share that ever converged.")  # fmt: skip
+        "Share of scenarios converged to the UPO by a given time after switch-on; the level a "
+        "curve ends at is the share that ever converged.")  # fmt: skip
 
     blocks.append(_Block("h2", "Time to become T-periodic"))
     periodic_lines = [f"{c}: {_share(summary.loc[summary['controller'] == c, 'periodic'].mean())} "

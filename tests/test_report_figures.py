@@ -236,3 +236,21 @@ def test_every_curve_lies_inside_its_panel(tmp_path, drawn):
             for label, (_, x) in panel["lines"].items():
                 assert np.all((x >= low) & (x <= high)), (name, label, x, panel["xlim"])
     assert drawn["convergence_time_ecdf.png"]["panels"][1]["xlim"][1] > 2.37
+
+
+def test_values_beyond_the_drawing_limit_are_said(tmp_path, monkeypatch):
+    texts = {}
+    save = figures._save
+
+    def recording_save(figure, path, title):
+        texts[Path(path).name] = [t.get_text() for t in figure.texts]
+        return save(figure, path, title)
+
+    monkeypatch.setattr(figures, "_save", recording_save)
+    frame = report_tables.table()
+    frame.loc[frame["trajectory"] == 0, ["steady_state_error", "steady_state_error_max"]] = 1.7e308
+    build(report_tables.store(tmp_path / "store", frame))
+    for name in ("steady_state_error_ecdf.png", "steady_state_error_max_ecdf.png",
+                 "paired_adaptive_vs_linear.png"):
+        assert figures.CLIPPED_NOTE in texts[name], name
+    assert figures.CLIPPED_NOTE not in texts["convergence_time_ecdf.png"]

@@ -149,6 +149,15 @@ def _drawable(values, log: bool) -> np.ndarray:
     return np.clip(values[keep], low, DRAW_LIMIT)
 
 
+def _beyond_limit(values) -> bool:
+    """Whether some finite value is drawn clipped at +-DRAW_LIMIT."""
+    values = np.asarray(values, dtype=np.float64)
+    return bool(np.any(np.isfinite(values) & (np.abs(values) > DRAW_LIMIT)))
+
+
+CLIPPED_NOTE = f"values beyond {DRAW_LIMIT:.0e} in size are drawn at {DRAW_LIMIT:.0e}"
+
+
 def _panels(count: int, share: bool = True):
     columns = min(count, 3)
     rows = int(np.ceil(count / columns))
@@ -184,6 +193,7 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
         raise NotDrawn(nothing or f"no run {reached}, so there is no {what} to draw")
     drawn = np.concatenate([values for values, _ in curves.values()])
     right = drawn.max()  # every curve runs on to here at its final share
+    clipped = _beyond_limit(table[metric])
     figure, panels = _panels(len(cells))
     for panel, cell in zip(panels, cells, strict=True):
         missing = []
@@ -218,6 +228,8 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
         if handles:
             title = f"none {reached}: {', '.join(missing)}" if missing else None
             panel.legend(fontsize=7, title=title, title_fontsize=7)
+    if clipped:
+        figure.text(0.01, 0.005, CLIPPED_NOTE, fontsize=7)
     return _save(figure, path, context.title(what, selection_text(cells, len(all_cells))))
 
 
@@ -262,6 +274,8 @@ def paired_scatter(table: pd.DataFrame, first: str, second: str, path: Path, con
                     "where both are finite)", fontsize=9)  # fmt: skip
     panel.legend(fontsize=7)
     panel.grid(alpha=0.3, which="both")
+    if _beyond_limit(x_all[both]) or _beyond_limit(y_all[both]):
+        figure.text(0.01, 0.005, CLIPPED_NOTE, fontsize=7)
     return _save(figure, path, context.title(f"paired {what}"))
 
 

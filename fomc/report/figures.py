@@ -222,7 +222,7 @@ def ecdf(table: pd.DataFrame, metric: str, label: str, path: Path, axes: list[st
             panel.set_xlim(0, right * 1.04 if right > 0 else 1.0)
         panel.grid(alpha=0.3)
         if len(missing) == len(controllers):
-            panel.text(0.5, 0.5, f"no run {reached}", transform=panel.transAxes,
+            panel.text(0.5, 0.5, f"none {reached}", transform=panel.transAxes,
                        ha="center", va="center", fontsize=9)  # fmt: skip
         handles, _ = panel.get_legend_handles_labels()
         if handles:

@@ -139,3 +139,16 @@ def test_no_worst_cases_asked_for(tmp_path):
     assert "## Worst cases (0 per controller)\n\nStopped runs first" in text
     assert text.rstrip().endswith("None listed (0 per controller asked for).")
     assert pd.read_csv(store / "worst_cases.csv").empty
+
+
+@pytest.mark.parametrize("manifest", [{}, {"seed": "abc", "cells": "none", "source": [1]},
+                                      {"cells": [{"index": 0, "control_on": "x"}, 7]}])
+def test_a_sparse_manifest_still_gives_a_report(tmp_path, manifest):
+    import json
+
+    store = report_tables.store(tmp_path / "store", report_tables.table())
+    (store / "manifest.json").write_text(json.dumps(manifest))
+    build(store)
+    text = (store / "report.md").read_text()
+    assert text.startswith("# Study store\n")  # named after its folder
+    assert "metric tolerance (0.05)" in text and "## Worst cases" in text

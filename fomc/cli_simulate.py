@@ -213,6 +213,7 @@ def run_upo(args: argparse.Namespace) -> int:
         constants=constants or scenario.constants,
         harmonics=args.harmonics,
         rule=args.rule,
+        rule_field="--rule",
         use_cache=not args.no_cache,
     )
     print(search.table())

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import math
+import os
 import reprlib
 
 #: The longest ``given`` (and field) a message shows, in characters; longer ones are cut with "...".
 MAX_SHOWN = 80
+#: A given text (a path, a name) is shown longer: a path cut at 80 characters may hide the very
+#: part the user has to fix.
+MAX_SHOWN_TEXT = 240
 
 
 class _ShortRepr(reprlib.Repr):
@@ -37,6 +41,10 @@ _short = _ShortRepr()
 def shown(value: object, limit: int = MAX_SHOWN) -> str:
     """``repr(value)`` for a message: at most ``limit`` characters, a few items per container,
     never raising (deep nesting, huge integers and odd objects included)."""
+    if isinstance(value, (str, os.PathLike)):
+        value, limit = str(value), max(limit, MAX_SHOWN_TEXT)
+        text = repr(value)
+        return text if len(text) <= limit else text[: limit - 3] + "..."
     try:
         text = _short.repr(value)
     except Exception:  # an object whose repr fails must not turn a user error into a crash

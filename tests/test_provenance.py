@@ -188,7 +188,7 @@ def test_a_bad_orbit_rule_is_refused_at_validation_naming_the_field(text):
     with pytest.raises(StudyErrors) as raised:
         study_from_mapping(_with(STUDY, plant={"orbit_rule": text}))
     assert [e.field for e in raised.value.errors] == ["plant.orbit_rule"]
-    assert len(str(raised.value)) < 300
+    assert len(str(raised.value)) < 400  # texts show up to errors.MAX_SHOWN_TEXT
 
 
 class _Found:

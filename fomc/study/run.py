@@ -48,7 +48,7 @@ from fomc.errors import FomcInputError
 from fomc.grid import step_count
 from fomc.json_output import write_json
 from fomc.study import store
-from fomc.study.config import Cell, Study
+from fomc.study.config import RESOLVED_FORMAT, Cell, Study
 from fomc.study.sampling import sample
 from fomc.study.store import MANIFEST, SAMPLES, TABLE
 
@@ -251,14 +251,6 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
-def _resolved_settings(study: Study) -> dict:
-    """Every setting of the study as it was run: what the manifest records as "resolved".
-
-    LEAD: the one place to switch to ``study.resolved()`` (every resolved setting, JSON-able)
-    once the validation branch that adds it is merged; until then the validated source."""
-    return study.source
-
-
 def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> None:
     """Refuse to continue a store of another format, fomc version or study (one line each)."""
     import fomc
@@ -358,7 +350,7 @@ def run_study(
                 "control_on": cell.control_on, "steps": step_count(cell.t_end, cell.dt),
                 "orbit": prepared[cell.index].orbit,
                 "memory": _memory_description(study.memory, cell),
-                "controllers": {n: c.settings() for n, c in cell.controllers.items()},
+                "controllers": cell.resolved()["controllers"],
             }
         )  # fmt: skip
     manifest = {
@@ -366,7 +358,7 @@ def run_study(
         "study": study.name,
         "digest": study.digest,
         "command": command,
-        "resolved": _resolved_settings(study),
+        "resolved": {"format": RESOLVED_FORMAT, **study.resolved()},  # every setting as run
         "source": study.source,  # what a replay or a cluster worker rebuilds the study from
         "seed": study.seed,
         "trajectories_per_cell": study.trajectories,

@@ -42,15 +42,17 @@ import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from fomc.engine.status import Status, describe
 from fomc.errors import FomcInputError
 from fomc.json_output import plain, write_json
 from fomc.plants.base import Plant, named_values
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: names of a plant's forcing frequency among its constants [rad/s]
 FREQUENCY_NAMES = ("omega", "w")
@@ -504,7 +506,7 @@ class BifurcationResult:
     def shape(self) -> tuple[int, int, int]:
         return self.samples.shape
 
-    def to_pandas(self) -> pd.DataFrame:
+    def to_pandas(self) -> "pd.DataFrame":
         """Long table: parameter value, initial state index, section index k, t, x1, status."""
         n_values, n_initial, n_points = self.samples.shape
         value = np.repeat(self.values, n_initial * n_points)
@@ -512,6 +514,8 @@ class BifurcationResult:
         k = np.tile(np.arange(n_points), n_values * n_initial)
         t = np.repeat(self.times, n_initial, axis=0).ravel()
         status = np.repeat(np.array(self.status, dtype=object).ravel(), n_points)
+        import pandas as pd  # here, not at the top: the parser imports this module (fomc validate)
+
         frame = pd.DataFrame({
             self.parameter: value, "initial": initial, "k": k, "t": t,
             "x1": self.samples.ravel(), "status": status,

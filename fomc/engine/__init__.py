@@ -2,26 +2,42 @@
 
 Public face: :func:`solve`, :class:`FractionalProblem`, :func:`past_value`, :class:`Solution`,
 :class:`Status`, :func:`memory_strategy`, and :func:`solve_reference` (the NumPy cross-check).
+
+The names are imported on first use (PEP 562 ``__getattr__``), not with the package: a plant
+module imports ``fomc.engine.runtime`` and with it this package, and ``fomc validate`` (which runs
+no kernel) would otherwise import the PECE solver and, through :class:`Solution`, pandas (about a
+third of its start-up, measured with ``python -X importtime``).
 """
 
-from fomc.engine.memory import MemoryStrategy, memory_strategy
-from fomc.engine.pece import solve, validate_grid
-from fomc.engine.problem import FractionalProblem, is_finite, past_value
-from fomc.engine.reference import solve_reference
-from fomc.engine.runtime import ensure_runtime
-from fomc.engine.solution import Solution
-from fomc.engine.status import Status
+from importlib import import_module
 
-__all__ = [
-    "FractionalProblem",
-    "MemoryStrategy",
-    "Solution",
-    "Status",
-    "ensure_runtime",
-    "is_finite",
-    "memory_strategy",
-    "past_value",
-    "solve",
-    "solve_reference",
-    "validate_grid",
-]
+#: Public name -> the submodule that defines it.
+_WHERE = {
+    "FractionalProblem": "problem",
+    "MemoryStrategy": "memory",
+    "Solution": "solution",
+    "Status": "status",
+    "ensure_runtime": "runtime",
+    "is_finite": "problem",
+    "memory_strategy": "memory",
+    "past_value": "problem",
+    "solve": "pece",
+    "solve_reference": "reference",
+    "validate_grid": "pece",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    """``fomc.engine.NAME``: import the submodule defining NAME, once (then cached here)."""
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -48,7 +48,7 @@ import numpy as np
 
 from fomc.engine.status import Status, describe
 from fomc.errors import FomcInputError
-from fomc.json_output import plain, write_json
+from fomc.json_output import plain, write_atomic, write_json
 from fomc.plants.base import Plant, named_values
 
 if TYPE_CHECKING:
@@ -525,8 +525,8 @@ class BifurcationResult:
     def to_csv(self, path: str | Path) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.to_pandas().to_csv(path, index=False)
-        return path
+        frame = self.to_pandas()
+        return write_atomic(path, lambda temporary: frame.to_csv(temporary, index=False))
 
     def plot(self, path: str | Path, *, title: str | None = None) -> Path:
         import matplotlib
@@ -557,7 +557,7 @@ class BifurcationResult:
                 f"{self.system}: stroboscopic x1 after t = {self.transient:g} s ({order}, {fixed})"
             ),
         )  # fmt: skip
-        figure.savefig(path, dpi=150)
+        write_atomic(path, lambda temporary: figure.savefig(temporary, dpi=150, format="png"))
         plt.close(figure)
         return path
 
@@ -699,6 +699,8 @@ def _interpolate(t: np.ndarray, y: np.ndarray, at: np.ndarray) -> np.ndarray:
 
 def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``chaos`` subcommand to ``subparsers`` (from ``add_subparsers``)."""
+    from fomc.cli_checks import real, whole
+
     parser = subparsers.add_parser(
         "chaos",
         help="is the open loop chaotic? (Lyapunov exponent, 0-1 test, section) + bifurcation",
@@ -714,7 +716,7 @@ def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=None,
         help="named scenario of the plant for alpha and constants (default: paper)",
     )
-    parser.add_argument("--alpha", type=float, default=None, help="order (default: the scenario's)")
+    parser.add_argument("--alpha", type=real, default=None, help="order (default: the scenario's)")
     parser.add_argument(
         "--set",
         action="append",
@@ -731,20 +733,20 @@ def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="NAME:START:STOP:COUNT",
         help="bifurcation diagram over a constant, theta entry or alpha",
     )
-    parser.add_argument("--t-end", type=float, default=600.0, help="test final time [s] (600)")
+    parser.add_argument("--t-end", type=real, default=600.0, help="test final time [s] (600)")
     parser.add_argument(
         "--transient",
-        type=float,
+        type=real,
         default=300.0,
         help="test transient, discarded by the 0-1 test and section [s] (300)",
     )
-    parser.add_argument("--dt", type=float, default=0.005, help="step [s] (0.005, adjusted)")
-    parser.add_argument("--pairs", type=int, default=3, help="nearby pairs for the Lyapunov fit")
+    parser.add_argument("--dt", type=real, default=0.005, help="step [s] (0.005, adjusted)")
+    parser.add_argument("--pairs", type=whole, default=3, help="nearby pairs for the Lyapunov fit")
     parser.add_argument(
-        "--sweep-t-end", type=float, default=400.0, help="bifurcation final time [s] (400)"
+        "--sweep-t-end", type=real, default=400.0, help="bifurcation final time [s] (400)"
     )
     parser.add_argument(
-        "--sweep-transient", type=float, default=250.0, help="bifurcation transient [s] (250)"
+        "--sweep-transient", type=real, default=250.0, help="bifurcation transient [s] (250)"
     )
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default runs/chaos/SYSTEM)"
@@ -787,18 +789,86 @@ def parse_sweep(text: str, allowed: Sequence[str]) -> tuple[str, np.ndarray]:
     return name, values
 
 
-def run_command(args: argparse.Namespace, stream: Any = None) -> int:
-    """``fomc chaos``: print the verdict and its reason, write verdict.json (and the diagram)."""
+#: The most nearby pairs of the Lyapunov fit: each is one more trajectory of the batch, and the
+#: fit averages their slopes (the default is 3).
+MAX_PAIRS = 64
+COMMAND = "chaos"
+#: Library field -> the option of ``fomc chaos`` that sets it.
+OPTIONS = {"alpha": "--alpha", "t_end": "--t-end", "transient": "--transient", "dt": "--dt",
+           "pairs": "--pairs", "initial_state": "--x0", "constants": "--set",
+           "theta": "--set"}  # fmt: skip
+
+
+def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, args,
+                sweep) -> None:  # fmt: skip
+    """The run's sizes within a study's bounds (:mod:`fomc.study.config`): the order, the
+    forcing frequency, the steps of a forcing period and of each horizon, the state bound, the
+    sweep's values. Raises a FomcInputError naming the option."""
+    from fomc.cli_checks import integer, number
+    from fomc.grid import step_count
+    from fomc.study import config as limits
+
+    number("--alpha", alpha, low=limits.MIN_ALPHA, high=1.0)
+    for name, value in (*constants.items(), *theta.items()):
+        number(f"--set {name}", value, low=-limits.MAX_STATE, high=limits.MAX_STATE)
+    if plant.forcing_constant is not None:
+        name = plant.forcing_constant
+        number(f"--set {name}", constants[name], low=limits.FORCING_RANGE[0],
+               high=limits.FORCING_RANGE[1])  # fmt: skip
+    if x0 is not None:
+        for value in x0:
+            number("--x0", value, low=-limits.MAX_STATE, high=limits.MAX_STATE)
+    integer("--pairs", args.pairs, 2, MAX_PAIRS)
+    periods = [forcing_period(plant, list(constants.values()))]
+    if sweep is not None:
+        name, values = sweep
+        if name in FREQUENCY_NAMES:
+            low, high = limits.FORCING_RANGE
+            if not np.all((values >= low) & (values <= high)):
+                raise FomcInputError("--sweep", args.sweep,
+                                     f"{name} values in [{low:g}, {high:g}] rad/s")  # fmt: skip
+            periods += [2 * math.pi / float(v) for v in (values.min(), values.max())]
+        if name == "alpha" and not np.all(values >= limits.MIN_ALPHA):
+            raise FomcInputError("--sweep", args.sweep,
+                                 f"alpha values in [{limits.MIN_ALPHA:g}, 1]")  # fmt: skip
+        elif name != "alpha" and not np.all(np.abs(values) <= limits.MAX_STATE):
+            raise FomcInputError("--sweep", args.sweep,
+                                 f"values of magnitude <= {limits.MAX_STATE:g}")  # fmt: skip
+    shortest, longest = min(periods), max(periods)
+    dt = number("--dt", args.dt, low=longest / limits.MAX_STEPS_PER_PERIOD, high=shortest)
+    horizons = [("--t-end", "--transient", args.t_end, args.transient, 4)] if not args.no_test \
+        else []  # fmt: skip
+    if sweep is not None:
+        horizons.append(("--sweep-t-end", "--sweep-transient", args.sweep_t_end,
+                         args.sweep_transient, 1))  # fmt: skip
+    for end_option, transient_option, t_end, transient, forcing_periods in horizons:
+        number(end_option, t_end, low=dt, high=limits.MAX_STEPS * dt)
+        if step_count(t_end, dt) > limits.MAX_STEPS:
+            raise FomcInputError(end_option, t_end, f"at most {limits.MAX_STEPS:.0e} steps of "
+                                 f"dt = {dt:g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")
+        least = forcing_periods * longest
+        number(transient_option, transient, low=0.0, high=max(0.0, t_end - least))
+        if t_end - transient < least:
+            raise FomcInputError(end_option, t_end, f"at least {transient_option} + "
+                                 f"{forcing_periods} forcing period(s) = {transient + least:.4g} s")
+
+
+def prepare_command(args: argparse.Namespace, stream: Any = None):
+    """Check every option of ``fomc chaos`` and its output folder (no Taichi, nothing written);
+    return the run (a function returning the exit status)."""
+    from fomc.cli_checks import finite_values, lookup, named_as_options
+    from fomc.output_folder import claim
     from fomc.plants import get_plant
+    from fomc.study.config import MAX_CELLS, MAX_STATE
 
     stream = sys.stdout if stream is None else stream
-    plant = get_plant(args.system)
+    plant = lookup("--system", get_plant, args.system)
     scenario_name = args.scenario
     if scenario_name is None and "paper" in plant.scenarios:
         scenario_name = "paper"
     alpha, constants = plant.alpha, dict(zip(plant.constant_names, plant.constants, strict=True))
     if scenario_name is not None:
-        scenario = plant.scenario(scenario_name)
+        scenario = lookup("--scenario", plant.scenario, scenario_name)
         alpha = scenario.alpha
         constants = dict(zip(plant.constant_names, scenario.constants, strict=True))
     if args.alpha is not None:
@@ -808,21 +878,38 @@ def run_command(args: argparse.Namespace, stream: Any = None) -> int:
     for text in args.set:
         name, value = parse_setting(text, settable)
         (constants if name in constants else theta)[name] = value
-    x0 = None
-    if args.x0 is not None:
-        try:
-            x0 = tuple(float(v) for v in args.x0.split(","))
-        except ValueError:
-            raise FomcInputError("--x0", args.x0, f"{plant.n} comma-separated numbers") from None
+    x0 = None if args.x0 is None else finite_values("--x0", args.x0, plant.n, MAX_STATE)
     sweep = parse_sweep(args.sweep, parameter_names(plant)) if args.sweep else None
-    out = Path(args.out) if args.out is not None else Path("runs/chaos") / plant.name
+    if sweep is not None and sweep[1].size > MAX_CELLS:
+        raise FomcInputError("--sweep COUNT", sweep[1].size, f"an integer in [2, {MAX_CELLS}] "
+                             "(as many values as a study's sweep may have cells)")  # fmt: skip
+    if args.no_test and sweep is None:
+        raise FomcInputError("--no-test", True, "with --sweep (else there is nothing to run)")
+    with named_as_options(OPTIONS):
+        _check_grid(plant, constants, theta, alpha, x0, args, sweep)
+    out = claim(Path(args.out) if args.out is not None else Path("runs/chaos") / plant.name,
+                COMMAND)  # fmt: skip
+    planned = [] if args.no_test else ["verdict.json"]
+    if sweep is not None:
+        planned += [f"bifurcation_{sweep[0]}.png", f"bifurcation_{sweep[0]}.csv"]
 
+    def run() -> int:
+        with named_as_options(OPTIONS):
+            return _run(plant, scenario_name, alpha, constants, theta, x0, sweep, args, out,
+                        planned, stream)  # fmt: skip
+
+    return run
+
+
+def _run(plant, scenario_name, alpha, constants, theta, x0, sweep, args, out, planned,
+         stream) -> int:  # fmt: skip
     fixed = ", ".join(f"{k} = {v:g}" for k, v in constants.items())
     start = plant.initial_state if x0 is None else x0
     label = f"scenario {scenario_name}, " if scenario_name else ""
     if label and (args.set or args.alpha is not None):
         label = f"scenario {scenario_name} with overrides, "
     print(f"{plant.name} ({label}alpha = {alpha:g}, {fixed}, x(0) = {list(start)})", file=stream)
+    written = []
     if not args.no_test:
         verdict = chaos_test(
             plant, alpha=alpha, constants=constants, theta=theta, initial_state=x0, dt=args.dt,
@@ -840,9 +927,8 @@ def run_command(args: argparse.Namespace, stream: Any = None) -> int:
         )
         document = verdict.to_dict()
         document["scenario"] = scenario_name
-        out.mkdir(parents=True, exist_ok=True)
-        path = write_json(out / "verdict.json", document)
-        print(f"wrote {path}", file=stream)
+        out.begin(planned)
+        written.append(write_json(out.path / "verdict.json", document))
     if sweep is not None:
         name, values = sweep
         base_constants = {k: v for k, v in constants.items() if k != name}
@@ -854,7 +940,14 @@ def run_command(args: argparse.Namespace, stream: Any = None) -> int:
         stopped = sum(any(s != "OK" for s in row) for row in result.status)
         print(f"bifurcation over {name}: {values.size} values, {stopped} with a stopped "
               f"trajectory", file=stream)  # fmt: skip
-        for path in (result.plot(out / f"bifurcation_{name}.png"),
-                     result.to_csv(out / f"bifurcation_{name}.csv")):  # fmt: skip
-            print(f"wrote {path}", file=stream)
+        out.begin(planned)
+        written += [result.plot(out.path / f"bifurcation_{name}.png"),
+                    result.to_csv(out.path / f"bifurcation_{name}.csv")]  # fmt: skip
+    for path in out.finish(written):
+        print(f"wrote {path}", file=stream)
     return 0
+
+
+def run_command(args: argparse.Namespace, stream: Any = None) -> int:
+    """``fomc chaos``: print the verdict and its reason, write verdict.json (and the diagram)."""
+    return prepare_command(args, stream)()

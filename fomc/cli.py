@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import fomc
+from fomc.cli_checks import Parser, UsageError, named_as_options, real, whole
 from fomc.errors import FomcInputError
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="fomc",
         description=(
             "Monte Carlo robustness studies of controllers for fractional-order (Caputo) chaotic "
@@ -25,11 +26,11 @@ def _parser() -> argparse.ArgumentParser:
     example = commands.add_parser(
         "example", help="run a batch of open-loop FO Duffing oscillators and plot them"
     )
-    example.add_argument("--batch", type=int, default=256, help="trajectories (default 256)")
-    example.add_argument("--t-end", type=float, default=100.0, help="final time [s] (default 100)")
-    example.add_argument("--alpha", type=float, default=0.98, help="order (default 0.98)")
-    example.add_argument("--dt", type=float, default=0.005, help="step [s] (default 0.005)")
-    example.add_argument("--seed", type=int, default=20261214, help="seed of the initial states")
+    example.add_argument("--batch", type=whole, default=256, help="trajectories (default 256)")
+    example.add_argument("--t-end", type=real, default=100.0, help="final time [s] (default 100)")
+    example.add_argument("--alpha", type=real, default=0.98, help="order (default 0.98)")
+    example.add_argument("--dt", type=real, default=0.005, help="step [s] (default 0.005)")
+    example.add_argument("--seed", type=whole, default=20261214, help="seed of the initial states")
     example.add_argument(
         "--out", type=Path, default=Path("runs/example"), help="output folder (runs/example)"
     )
@@ -45,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--tolerance",
-        type=float,
+        type=real,
         default=1e-10,
         help="compressed memory's relative weight tolerance (default 1e-10)",
     )
@@ -82,57 +83,53 @@ def _os_error_line(error: OSError) -> str:
     return f"{' -> '.join(paths)}: {reason}" if paths else reason
 
 
-def _example(args: argparse.Namespace) -> int:
-    from fomc.example import run_example
+def _prepare_example(args: argparse.Namespace) -> Callable[[], int]:
+    from fomc.example import COMMAND, check_example, run_example
+    from fomc.output_folder import claim
 
-    run = run_example(
-        batch=args.batch, t_end=args.t_end, alpha=args.alpha, dt=args.dt, seed=args.seed,
-        out_dir=args.out, plot=not args.no_plot,
-    )  # fmt: skip
-    print(run.solution.summary())
-    for path in run.outputs:
-        print(f"wrote {path}")
-    return 0
+    options = {"batch": "--batch", "t_end": "--t-end", "alpha": "--alpha", "dt": "--dt",
+               "seed": "--seed"}  # fmt: skip
+    with named_as_options(options):
+        check_example(batch=args.batch, t_end=args.t_end, alpha=args.alpha, dt=args.dt,
+                      seed=args.seed, spread=0.05)  # fmt: skip
+    claim(args.out, COMMAND)
+
+    def run() -> int:
+        example = run_example(
+            batch=args.batch, t_end=args.t_end, alpha=args.alpha, dt=args.dt, seed=args.seed,
+            out_dir=args.out, plot=not args.no_plot,
+        )  # fmt: skip
+        print(example.solution.summary())
+        for path in example.outputs:
+            print(f"wrote {path}")
+        return 0
+
+    return run
 
 
-def _bench(args: argparse.Namespace) -> int:
-    from fomc.bench import run_benchmark
+def _prepare_bench(args: argparse.Namespace) -> Callable[[], int]:
+    from fomc.engine.memory import memory_strategy
 
-    run_benchmark(quick=args.quick, arch=args.arch, tolerance=args.tolerance, stream=sys.stdout)
-    return 0
+    with named_as_options({"memory.tolerance": "--tolerance"}):  # the memory's own bounds
+        memory_strategy({"kind": "compressed", "tolerance": args.tolerance})
 
+    def run() -> int:
+        from fomc.bench import run_benchmark
 
-def _chaos(args: argparse.Namespace) -> int:
-    from fomc import chaos
+        run_benchmark(quick=args.quick, arch=args.arch, tolerance=args.tolerance,
+                      stream=sys.stdout)  # fmt: skip
+        return 0
 
-    return chaos.run_command(args)
+    return run
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
-    from fomc import cli_simulate, cli_study
-
-    handlers = {
-        "validate": cli_study.run_validate,
-        "run": cli_study.run_run,
-        "report": cli_study.run_report,
-        "regress": cli_study.run_regress,
-        "example": _example,
-        "bench": _bench,
-        "simulate": cli_simulate.run_simulate,
-        "upo": cli_simulate.run_upo,
-        "chaos": _chaos,
-    }
+    """Run ``fomc ARGV``; return the exit status (2 for a user error, printed as one line)."""
     try:
-        if args.command in KERNEL_COMMANDS:
-            from fomc.engine.runtime import ensure_runtime
-
-            ensure_runtime(args.arch)  # first, so that every kernel of the command runs there
-        return handlers[args.command](args)
+        return _main(argv)
+    except UsageError as error:
+        print(f"fomc: error: {error}", file=sys.stderr)
+        return 2
     except FomcInputError as error:
         for line in str(error).splitlines():
             print(f"fomc: error: {line}", file=sys.stderr)
@@ -143,6 +140,37 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fomc: interrupted", file=sys.stderr)
         return 130
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    from fomc import chaos, cli_simulate, cli_study
+
+    # these check every argument and claim the output folder first (no Taichi, nothing written),
+    # then start the engine and run
+    prepared = {
+        "example": _prepare_example,
+        "bench": _prepare_bench,
+        "simulate": cli_simulate.prepare_simulate,
+        "upo": cli_simulate.prepare_upo,
+        "chaos": chaos.prepare_command,
+    }
+    handlers = {
+        "validate": cli_study.run_validate,
+        "run": cli_study.run_run,
+        "report": cli_study.run_report,
+        "regress": cli_study.run_regress,
+    }
+    run = prepared[args.command](args) if args.command in prepared else None
+    if args.command in KERNEL_COMMANDS:
+        from fomc.engine.runtime import ensure_runtime
+
+        ensure_runtime(args.arch)  # first, so that every kernel of the command runs there
+    return run() if run is not None else handlers[args.command](args)
 
 
 if __name__ == "__main__":

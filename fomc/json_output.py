@@ -1,7 +1,16 @@
-"""Strict JSON for the files people and other tools read (metrics.json, orbits.json, verdict.json).
+"""Strict JSON for the files people and other tools read (metrics.json, orbits.json, verdict.json,
+fomc-output.json, a study's manifest.json, the golden files of ``fomc regress``).
 
-Python's json module writes NaN and Infinity, which JSON does not have; here they become null, and
-NumPy scalars and arrays become plain numbers and lists. (The orbit cache keeps Python's own
+One encoding of the numbers JSON does not have, in every one of these files (Python's json module
+would write ``Infinity`` and ``NaN``, which strict JSON readers refuse):
+
+* ``+inf`` is the string ``"inf"`` and ``-inf`` the string ``"-inf"``: "never" (a convergence
+  time of a run that never converged, a distance to no orbit) is an infinity, and stays one;
+* NaN is ``null``: "not a number", no value at all (a metric of a run that stopped first);
+* NumPy scalars and arrays become plain numbers and lists.
+
+``float(x)`` of a value read back gives the number again for a string (``float("inf")``), and
+:func:`number` turns every value back, null included (NaN). (The orbit cache keeps Python's own
 format: it is read back only by fomc, which needs the infinities.)
 
 Every file goes through :func:`write_atomic`: written beside its target as ``.NAME.PID.tmp`` and
@@ -11,14 +20,19 @@ renamed over it, so a reader (or a resumed run) sees the old file or the new one
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+#: How the infinities are written (and read back by :func:`number`).
+INFINITY, MINUS_INFINITY = "inf", "-inf"
+
 
 def plain(value: Any) -> Any:
-    """``value`` with dicts, sequences and arrays made plain and non-finite numbers made None."""
+    """``value`` with dicts, sequences and arrays made plain, +-inf made ``"inf"`` / ``"-inf"``
+    and NaN made None (see the module docstring)."""
     if isinstance(value, dict):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, np.ndarray)):
@@ -28,13 +42,36 @@ def plain(value: Any) -> Any:
     if isinstance(value, (np.integer, int)):
         return int(value)
     if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
+        value = float(value)
+        if math.isnan(value):
+            return None
+        if math.isinf(value):
+            return INFINITY if value > 0 else MINUS_INFINITY
+        return value
+    return value
+
+
+def number(value: Any) -> Any:
+    """A number as :func:`plain` wrote it, back: ``"inf"`` / ``"-inf"`` -> +-inf, None -> NaN;
+    anything else is returned as it is."""
+    if value is None:
+        return math.nan
+    if isinstance(value, str) and value in (INFINITY, MINUS_INFINITY):
+        return float(value)
     return value
 
 
 def temporary_path(path: Path) -> Path:
     """Where ``path`` is written before it is renamed into place (same folder: rename is atomic)."""
     return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+_TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
+
+
+def is_temporary(path: Path) -> bool:
+    """Whether ``path`` is a file named as :func:`temporary_path` names them (left by a kill)."""
+    return _TEMPORARY.match(path.name) is not None and path.is_file()
 
 
 def write_atomic(path: str | Path, write) -> Path:

@@ -18,10 +18,18 @@ from fomc.controllers import Controller, controller_class
 from fomc.controllers.base import Context
 from fomc.disturbance import Disturbance
 from fomc.errors import FomcInputError
-from fomc.json_output import write_json
+from fomc.json_output import write_atomic, write_json
 from fomc.metrics import convergence_time, delay_error, trajectory_metrics
 from fomc.orbits import OrbitSearch, find_orbits
 from fomc.plants import get_plant
+
+#: The command whose output folders these are (the marker of :mod:`fomc.output_folder`).
+COMMAND = "simulate"
+#: Every file a run may write (the figures drawn depend on the controllers).
+OUTPUT_FILES = (
+    "timeseries.parquet", "metrics.json", "states.png", "control_and_surface.png", "k_hat.png",
+    "tracking_errors.png", "errors_log.png",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -65,10 +73,19 @@ class SimulationResult:
         return self.frame
 
     def write(self, out_dir: Path, *, plot: bool = True) -> list[Path]:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        """Write timeseries.parquet, metrics.json and (``plot``) the figures into ``out_dir``, a
+        folder that is missing, empty or an earlier output of ``fomc simulate``
+        (:mod:`fomc.output_folder`: files of an earlier run not written again, such as a k_hat.png,
+        are removed; nobody else's file is touched). Returns the files written."""
+        from fomc.output_folder import claim
+
+        folder = claim(out_dir, COMMAND)
+        folder.begin(OUTPUT_FILES)
         outputs = []
-        series = out_dir / "timeseries.parquet"
-        self.frame.to_parquet(series, index=False)
+        series = write_atomic(
+            out_dir / "timeseries.parquet",
+            lambda temporary: self.frame.to_parquet(temporary, index=False),
+        )
         outputs.append(series)
         metrics = write_json(
             out_dir / "metrics.json",
@@ -83,7 +100,7 @@ class SimulationResult:
             from fomc.simulate_plots import plot_simulation
 
             outputs.extend(plot_simulation(self, out_dir))
-        return outputs
+        return folder.finish(outputs)
 
     def summary(self) -> str:
         r = self.resolved
@@ -128,51 +145,131 @@ def _time(seconds: float) -> str:
     return "none" if math.isnan(seconds) else f"{seconds:.3g}"
 
 
-def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
-    """Run every controller of ``config`` on the same plant, scenario, disturbance and x(0)."""
+@dataclass(frozen=True)
+class _Inputs:
+    """A SimulationConfig checked and resolved: the defaults filled in, dt adjusted."""
+
+    plant: Any
+    scenario: Any
+    alpha: float
+    period: float
+    constants: tuple[float, ...]
+    theta: tuple[float, ...]
+    nominal: tuple[float, ...]
+    x0: tuple[float, ...]
+    disturbance: Disturbance
+    dt_requested: float
+    dt: float
+    delay_steps: int
+    controllers: tuple[Controller, ...]
+
+
+def check_config(config: SimulationConfig) -> None:
+    """Refuse a config :func:`simulate` cannot run, as a :class:`FomcInputError` naming the
+    field (``alpha``, ``t_end``, ``dt``, ``constants.omega``, ``adaptive.mu``, ...) and its allowed
+    range. Starts no Taichi and computes nothing long: ``fomc simulate`` calls it before the engine
+    starts. The bounds are a study's (:mod:`fomc.study.config`): the order, the steps of the
+    horizon and of a period, the size of the time series, the state bound."""
+    _inputs(config)
+
+
+def _inputs(config: SimulationConfig) -> _Inputs:
+    from fomc.controllers.base import check_number, check_vector
+    from fomc.grid import step_count
+    from fomc.orbits.search import parse_orbit_rule
+    from fomc.plants.base import named_values
+    from fomc.study import config as limits  # the bounds of a study, the same here
+
     plant = get_plant(config.system)
     scenario = plant.scenario(config.scenario)
-    alpha = scenario.alpha if config.alpha is None else float(config.alpha)
-    period = scenario.period if config.period is None else float(config.period)
-    constants = tuple(scenario.constants if config.constants is None else config.constants)
-    theta = tuple(plant.theta if config.theta is None else config.theta)
-    nominal = tuple(plant.theta if config.nominal_theta is None else config.nominal_theta)
-    x0 = tuple(plant.initial_state if config.initial_state is None else config.initial_state)
+    alpha = scenario.alpha if config.alpha is None else config.alpha
+    alpha = check_number("alpha", alpha, low=limits.MIN_ALPHA, high=1.0)
+    constants = named_values(
+        "constants", plant.constant_names, scenario.constants,
+        scenario.constants if config.constants is None else config.constants,
+    )  # fmt: skip
+    for name, value in zip(plant.constant_names, constants, strict=True):
+        check_number(f"constants.{name}", value, low=-limits.MAX_STATE, high=limits.MAX_STATE)
+    forcing_period = plant.forcing_period(constants)
+    if forcing_period is not None:
+        name = plant.forcing_constant
+        check_number(f"constants.{name}", constants[plant.constant_names.index(name)],
+                     low=limits.FORCING_RANGE[0], high=limits.FORCING_RANGE[1])  # fmt: skip
+    period = check_number(
+        "period", scenario.period if config.period is None else config.period, low=0.0,
+        low_open=True, high=limits.MAX_SECONDS,
+    )  # fmt: skip
+    if forcing_period is not None:
+        multiple = period / forcing_period
+        k = round(multiple)
+        if not (1 <= k <= limits.MAX_FORCING_PERIODS and abs(multiple - k) <= 1e-3 * k):
+            raise FomcInputError(
+                "period", period,
+                f"k forcing periods 2 pi / {plant.forcing_constant} = {forcing_period:.6g} s with "
+                f"k = 1 .. {limits.MAX_FORCING_PERIODS} (a forced system's periodic orbits)",
+            )  # fmt: skip
+    theta = check_vector("theta", plant.theta if config.theta is None else config.theta, plant.m,
+                         high=limits.MAX_STATE)  # fmt: skip
+    nominal = check_vector(
+        "nominal_theta", plant.theta if config.nominal_theta is None else config.nominal_theta,
+        plant.m, high=limits.MAX_STATE,
+    )  # fmt: skip
+    x0 = check_vector(
+        "initial_state", plant.initial_state if config.initial_state is None
+        else config.initial_state, plant.n, high=limits.MAX_STATE,
+    )  # fmt: skip
     disturbance = config.disturbance or Disturbance.from_mapping(plant.paper["disturbance"])
-    dt_requested = float(plant.paper.get("dt", 0.005) if config.dt is None else config.dt)
-    if not 0 < alpha <= 1:
-        raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
-    if not (math.isfinite(period) and period > 0):
-        raise FomcInputError("period", period, "a number > 0")
-    if len(constants) != len(plant.constants):
-        raise FomcInputError(
-            "constants", constants, f"{len(plant.constants)} numbers {plant.constant_names}"
-        )
-    for name, values in (("theta", theta), ("nominal_theta", nominal)):
-        if len(values) != plant.m:
-            raise FomcInputError(name, values, f"{plant.m} numbers {plant.theta_names}")
-    if len(x0) != plant.n:
-        raise FomcInputError("initial_state", x0, f"{plant.n} numbers")
-    if not config.t_end > 0:
-        raise FomcInputError("t_end", config.t_end, "a number > 0")
-    if not config.tolerance > 0:
-        raise FomcInputError("tolerance", config.tolerance, "a number > 0")
+    dt_requested = check_number(
+        "dt", plant.paper.get("dt", 0.005) if config.dt is None else config.dt,
+        low=period / limits.MAX_STEPS_PER_PERIOD, high=period,
+    )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)
+    t_end = check_number("t_end", config.t_end, low=dt, high=limits.MAX_STEPS * dt)
+    steps = step_count(t_end, dt)
+    if steps > limits.MAX_STEPS:
+        raise FomcInputError("t_end", config.t_end, f"at most {limits.MAX_STEPS:.0e} steps of dt "
+                             f"= {dt:.6g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")  # fmt: skip
+    check_number("tolerance", config.tolerance, low=0.0, low_open=True, high=limits.MAX_STATE)
+    for name, value in (("save_every", config.save_every),
+                        ("steady_periods", config.steady_periods)):  # fmt: skip
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise FomcInputError(name, value, "an integer >= 1")
+    parse_orbit_rule(config.orbit_rule, "orbit_rule")
     controllers = config.controllers or (
         controller_class("adaptive")(),
         controller_class("linear")(),
     )
-    controllers = tuple(replace(c, t_on=switch_on_time(c, plant, period)) for c in controllers)
-    for c in controllers:
-        c.check(plant, alpha)  # the order matters to Matignon's condition on eta
     if len({c.name for c in controllers}) != len(controllers):
         raise FomcInputError(
             "controllers", [c.name for c in controllers], "each controller at most once"
         )
-
+    rows = (steps // config.save_every + 1) * len(controllers)
+    if rows > limits.MAX_SERIES_ROWS:
+        raise FomcInputError(
+            "save_every", config.save_every,
+            f"an integer that keeps at most {limits.MAX_SERIES_ROWS:.0e} time-series rows (time "
+            f"points x controllers = {rows:.3g}); or a shorter t_end",
+        )  # fmt: skip
+    controllers = tuple(replace(c, t_on=switch_on_time(c, plant, period)) for c in controllers)
+    for c in controllers:
+        c.check(plant, alpha)  # the order matters to Matignon's condition on eta
     from fomc.engine import memory_strategy
 
     memory_strategy(config.memory)  # a bad memory setting fails here, before the orbit search
+    return _Inputs(
+        plant=plant, scenario=scenario, alpha=alpha, period=period, constants=tuple(constants),
+        theta=theta, nominal=nominal, x0=x0, disturbance=disturbance, dt_requested=dt_requested,
+        dt=dt, delay_steps=delay_steps, controllers=controllers,
+    )  # fmt: skip
+
+
+def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
+    """Run every controller of ``config`` on the same plant, scenario, disturbance and x(0)."""
+    inputs = _inputs(config)
+    plant, scenario, alpha, period = inputs.plant, inputs.scenario, inputs.alpha, inputs.period
+    constants, theta, nominal, x0 = inputs.constants, inputs.theta, inputs.nominal, inputs.x0
+    disturbance, dt_requested = inputs.disturbance, inputs.dt_requested
+    dt, delay_steps, controllers = inputs.dt, inputs.delay_steps, inputs.controllers
     say = progress or (lambda message: None)
     say(f"searching period-{period:.4g} orbits of {plant.name} (harmonic balance)...")
     orbits = find_orbits(

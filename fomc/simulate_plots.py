@@ -12,6 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fomc.json_output import write_atomic  # noqa: E402
+
 COLOURS = {"adaptive": "black", "linear": "tab:red", "pyragas": "tab:green", "none": "tab:gray"}
 
 
@@ -30,8 +32,8 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
         np.atleast_1d(axes)[-1].set_xlabel("t [s]")
         fig.suptitle(title, fontsize=10)
         fig.tight_layout()
-        path = out_dir / name
-        fig.savefig(path, dpi=110)
+        path = write_atomic(out_dir / name,
+                            lambda temporary: fig.savefig(temporary, dpi=110, format="png"))
         plt.close(fig)
         paths.append(path)
 

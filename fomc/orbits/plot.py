@@ -8,6 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fomc.json_output import write_atomic  # noqa: E402
+
 
 def plot_orbits(search, path: Path) -> Path:
     fig, (phase, series) = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -33,6 +35,6 @@ def plot_orbits(search, path: Path) -> Path:
     )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    write_atomic(path, lambda temporary: fig.savefig(temporary, dpi=110, format="png"))
     plt.close(fig)
     return path

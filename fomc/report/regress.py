@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from fomc.errors import FomcInputError
+from fomc.json_output import number as _number
+from fomc.json_output import plain as _plain
 from fomc.json_output import write_text_atomic
 from fomc.report import aggregate
 from fomc.study.store import StoreError, read_manifest, read_table
@@ -54,28 +56,6 @@ def summary_rows(store: Path) -> tuple[list[dict], dict]:
     frame = aggregate.summary(table, int(manifest["seed"]))
     return [{key: _plain(value) for key, value in row.items()} for row in
             frame.to_dict("records")], manifest  # fmt: skip
-
-
-def _plain(value):
-    """JSON-able, every digit kept; JSON has no infinity or NaN: "inf", "-inf", null."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        value = float(value)
-        if math.isnan(value):
-            return None
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return value
-    return value
-
-
-def _number(value):
-    if value in ("inf", "-inf"):
-        return float(value)
-    return math.nan if value is None else value
 
 
 def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:

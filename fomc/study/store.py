@@ -190,12 +190,11 @@ def _holds_nothing(folder: Path) -> bool:
     return True
 
 
-def open_for_writing(out: str | Path) -> dict | None:
-    """Check that fomc may write the store at ``out`` and return its manifest (None for a new or
-    empty folder). Writes nothing. Refused, each as one StoreError naming the path: a file, a
-    path below a file, a folder fomc cannot write to, a folder that holds files and no fomc
-    manifest, a corrupted manifest."""
-    out = Path(out)
+def check_folder_path(out: Path) -> None:
+    """Refuse, as one StoreError naming the path, an output folder path that fomc could not
+    create or write: a file, a path below a file, a folder (or the nearest existing parent of a
+    missing one) fomc may not write to. Writes nothing. (Also used by ``fomc simulate``, ``upo``,
+    ``chaos`` and ``example``: :mod:`fomc.output_folder`.)"""
     for parent in reversed(out.parents):  # the first ancestor that is a file blocks the path
         if parent.exists() and not parent.is_dir():
             raise StoreError(out, f"below {short_path(parent)}, which is a file",
@@ -206,6 +205,15 @@ def open_for_writing(out: str | Path) -> dict | None:
     if not os.access(existing, os.W_OK | os.X_OK):
         raise StoreError(existing, "fomc may not write here (permission denied)",
                          "a folder you can write to (--out)")  # fmt: skip
+
+
+def open_for_writing(out: str | Path) -> dict | None:
+    """Check that fomc may write the store at ``out`` and return its manifest (None for a new or
+    empty folder). Writes nothing. Refused, each as one StoreError naming the path: a file, a
+    path below a file, a folder fomc cannot write to, a folder that holds files and no fomc
+    manifest, a corrupted manifest."""
+    out = Path(out)
+    check_folder_path(out)
     if not out.exists() or _holds_nothing(out):
         return None
     if not (out / MANIFEST).exists():

@@ -295,9 +295,9 @@ def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
 
         check_config(SimulationConfig(system=plant.name, scenario=scenario.name, alpha=alpha,
                                       period=period, constants=constants, theta=theta,
-                                      t_end=period, controllers=_no_controller()))  # fmt: skip
+                                      t_end=period, harmonics=args.harmonics,
+                                      controllers=_no_controller()))  # fmt: skip
         parse_orbit_rule(args.rule, "orbit_rule")
-    integer("--harmonics", args.harmonics, 4, 256)  # find_orbits' range
     out = _out(args, Path("runs/upo") / plant.name, UPO_COMMAND)
 
     def run() -> int:

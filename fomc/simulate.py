@@ -190,11 +190,11 @@ def _inputs(config: SimulationConfig) -> _Inputs:
     )  # fmt: skip
     for name, value in zip(plant.constant_names, constants, strict=True):
         check_number(f"constants.{name}", value, low=-limits.MAX_STATE, high=limits.MAX_STATE)
-    forcing_period = plant.forcing_period(constants)
-    if forcing_period is not None:
+    if plant.forcing_constant is not None:  # first: the forcing period divides by it
         name = plant.forcing_constant
         check_number(f"constants.{name}", constants[plant.constant_names.index(name)],
                      low=limits.FORCING_RANGE[0], high=limits.FORCING_RANGE[1])  # fmt: skip
+    forcing_period = plant.forcing_period(constants)
     period = check_number(
         "period", scenario.period if config.period is None else config.period, low=0.0,
         low_open=True, high=limits.MAX_SECONDS,
@@ -235,6 +235,9 @@ def _inputs(config: SimulationConfig) -> _Inputs:
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise FomcInputError(name, value, "an integer >= 1")
     parse_orbit_rule(config.orbit_rule, "orbit_rule")
+    harmonics = config.harmonics  # find_orbits' range (it checks again, after the engine starts)
+    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or not 4 <= harmonics <= 256:
+        raise FomcInputError("harmonics", harmonics, "an integer in [4, 256]")
     controllers = config.controllers or (
         controller_class("adaptive")(),
         controller_class("linear")(),

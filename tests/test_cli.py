@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pandas as pd
+import pytest
 
 import fomc
 
@@ -37,8 +38,33 @@ def test_example_run_writes_its_table_and_figure(tmp_path):
 def test_bad_option_is_one_line_on_stderr_with_status_2(tmp_path):
     run = _fomc("example", "--dt", "-0.5", "--out", str(tmp_path))
     assert run.returncode == 2
-    assert run.stderr.strip() == "fomc: error: dt: got -0.5; allowed: dt > 0"
+    assert run.stderr.strip() == "fomc: error: --dt: got -0.5; allowed: a number in (0, 1.5708]"
     assert "Traceback" not in run.stderr
+    # argparse's own refusals are one line too, in the same form
+    run = _fomc("example", "--batch", "many", "--out", str(tmp_path))
+    assert (run.returncode, run.stderr.strip()) == (
+        2, "fomc: error: --batch: got 'many'; allowed: an integer")  # fmt: skip
+
+
+def test_validate_imports_neither_the_solver_nor_pandas():
+    """``fomc.engine`` imports its names on first use: a plant (imported by ``fomc validate``)
+    pulls ``fomc.engine.runtime`` only, not the PECE solver and, through its Solution, pandas."""
+    from pathlib import Path
+
+    code = (
+        "import sys; from fomc.cli import main; status = main(['validate', "
+        "'studies/quickstart.toml']); print(status, sorted(m for m in ('pandas', "
+        "'fomc.engine.pece', 'fomc.engine.solution') if m in sys.modules))"
+    )
+    ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=Path(__file__).parents[1], timeout=120)  # fmt: skip
+    assert ran.stdout.strip().splitlines()[-1] == "0 []", ran.stdout + ran.stderr
+    # and the lazy names still resolve
+    import fomc.engine as engine
+
+    assert engine.solve.__module__ == "fomc.engine.pece" and "Solution" in dir(engine)
+    with pytest.raises(AttributeError):
+        engine.no_such_name  # noqa: B018
 
 
 def test_quick_benchmark_runs_and_reports_every_section():

@@ -188,14 +188,15 @@ def test_hostile_argument_is_one_line_naming_the_option(
 
 
 @pytest.mark.parametrize("command", ["simulate", "upo", "chaos", "example"])
-def test_out_at_a_file_or_below_a_file_is_refused(command, tmp_path, capsys, no_engine):
+def test_out_at_a_file_below_a_file_or_at_the_users_folder_is_refused(command, tmp_path, capsys, no_engine):
     a_file = tmp_path / "notes.txt"
     a_file.write_text("mine")
     extra = ["--system", "duffing"] if command == "chaos" else []
-    for out, problem in ((a_file, "a file, not a folder"), (a_file / "sub", "which is a file")):
+    for out, problem in ((a_file, "a file, not a folder"), (a_file / "sub", "which is a file"),
+                         (tmp_path, "holds files and no fomc-output.json")):  # fmt: skip
         status, lines, _, _ = _refused([command, *extra, "--out", str(out)], capsys)
         assert status == 2 and len(lines) == 1 and problem in lines[0], lines
-    assert a_file.read_text() == "mine"
+    assert a_file.read_text() == "mine" and [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 
 @pytest.mark.skipif(sys.platform == "win32" or os.geteuid() == 0,

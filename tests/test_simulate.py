@@ -132,3 +132,36 @@ def test_simulate_says_why_a_visibly_converged_loop_has_no_time(tmp_path, capsys
     assert "k_hat.png" not in printed
     for name in ["states", "control_and_surface", "tracking_errors", "errors_log"]:
         assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_rerun_into_its_own_folder_replaces_its_figures_and_keeps_the_users_files(
+    tmp_path, capsys
+):
+    """An adaptive run draws k_hat.png; a linear-only rerun into the same folder draws none and
+    removes the old one (it is not listed as written either); the user's file stays; a study's
+    results store or a folder of the user's is refused before anything runs."""
+    from fomc.output_folder import MARKER_FILE
+
+    out = tmp_path / "sim"
+    argv = ["simulate", "--t-end", "30", "--dt", "0.02", "--no-disturbance", "--out", str(out)]
+    assert cli.main([*argv, "--controllers", "adaptive"]) == 0
+    assert (out / "k_hat.png").is_file()
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert cli.main([*argv, "--controllers", "linear"]) == 0
+    printed = capsys.readouterr().out
+    assert not (out / "k_hat.png").exists() and "k_hat.png" not in printed
+    assert (out / "notes.txt").read_text() == "mine"
+    marker = json.loads((out / MARKER_FILE).read_text())
+    assert marker["command"] == "simulate" and "k_hat.png" not in marker["files"]
+    assert {f"wrote {out / name}" for name in marker["files"]} == {
+        line for line in printed.splitlines() if line.startswith("wrote ")
+    }
+    assert set(pd.read_parquet(out / "timeseries.parquet")["controller"]) == {"linear"}
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "metrics.json").write_text("{}")
+    assert cli.main([*argv[:-1], str(mine)]) == 2
+    assert "holds files and no fomc-output.json" in capsys.readouterr().err
+    assert (mine / "metrics.json").read_text() == "{}"

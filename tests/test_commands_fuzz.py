@@ -188,7 +188,9 @@ def test_hostile_argument_is_one_line_naming_the_option(
 
 
 @pytest.mark.parametrize("command", ["simulate", "upo", "chaos", "example"])
-def test_out_at_a_file_below_a_file_or_at_the_users_folder_is_refused(command, tmp_path, capsys, no_engine):
+def test_out_at_a_file_below_a_file_or_at_the_users_folder_is_refused(
+    command, tmp_path, capsys, no_engine
+):
     a_file = tmp_path / "notes.txt"
     a_file.write_text("mine")
     extra = ["--system", "duffing"] if command == "chaos" else []

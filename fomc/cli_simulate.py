@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
 
-from fomc.cli_checks import integer, lookup, named_as_options, real, whole
+from fomc.cli_checks import lookup, named_as_options, real, whole
 from fomc.errors import FomcInputError
 from fomc.json_output import write_json
 
@@ -248,8 +248,9 @@ def _prepare_replay(args: argparse.Namespace) -> Callable[[], int]:
 
     if args.trajectory is None or args.controller is None:
         raise FomcInputError("--from", str(args.from_store), "with --trajectory I --controller C")
-    integer("--cell", args.cell, 0, 10**9)  # the store names the real range
-    integer("--trajectory", args.trajectory, 0, 10**9)
+    for option, value in (("--cell", args.cell), ("--trajectory", args.trajectory)):
+        if value < 0:  # the store's study names the upper end (replay_config)
+            raise FomcInputError(option, value, "an integer >= 0")
     if args.set:
         raise FomcInputError("--set", args.set, "nothing with --from: the store's study decides")
     config = replay_config(

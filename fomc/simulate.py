@@ -2,7 +2,8 @@
 
 config (SimulationConfig) -> target UPO (fomc.orbits) -> one engine run per controller
 (fomc.closed_loop.run_loop) -> metrics (fomc.metrics) -> SimulationResult -> files:
-timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors).
+timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors), in a
+folder of fomc simulate's own (marked by fomc-output.json: :mod:`fomc.output_folder`).
 """
 
 import math

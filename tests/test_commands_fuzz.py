@@ -75,6 +75,13 @@ SIMULATE = [
     (["--set", "constants.nope=1"], "--set constants.nope"),
     (["--set", "theta.theta1=1e300"], "--set theta"),
     (["--trajectory", "3"], "--trajectory"),
+    (["--from", "/no/such/store", "--trajectory", "0", "--controller", "linear"], "/no/such/store"),
+    (["--from", "/no/such/store", "--trajectory", "-1", "--controller", "linear"], "--trajectory"),
+    (["--from", "/no/such/store", "--cell", "-5", "--trajectory", "0", "--controller", "a"],
+     "--cell"),
+    (["--from", "/no/such/store", "--trajectory", "0"], "--from"),
+    (["--from", "/no/such/store", "--trajectory", "0", "--controller", "a", "--set", "a.b=1"],
+     "--set"),
     (["--bogus"], "--bogus"),
 ]
 UPO = [

@@ -166,6 +166,11 @@ def no_engine(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the engine was started for a refused argument")
 
+    # modules that bind the name at import: imported now, so that they keep the real function
+    # (one first imported under the patch would keep the refusal for the rest of the session)
+    import fomc.engine.pece  # noqa: F401
+    import fomc.engine.reference  # noqa: F401
+
     monkeypatch.setattr(runtime, "ensure_runtime", refuse)
 
 

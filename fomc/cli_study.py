@@ -80,11 +80,17 @@ def _build_report(store: Path, **options) -> list[Path]:
     ``--force`` may delete them). The manifest and the table are checked first: a missing or
     corrupted one is a one-line error, not a traceback from deep in the report. Only files the
     build created or changed are listed: a figure of the user's that it merely found is not."""
-    from fomc.report.render import build
-    from fomc.study.store import read_manifest, read_table, record_report
+    from fomc.study.store import exclusive, read_manifest, read_table
 
     read_manifest(store)
     read_table(store)
+    with exclusive(store):  # no run (or other report) writes the store meanwhile
+        return _build_report_locked(store, **options)
+
+
+def _build_report_locked(store: Path, **options) -> list[Path]:
+    from fomc.report.render import build
+    from fomc.study.store import record_report
 
     def state(path: Path):
         info = path.stat()
@@ -97,6 +103,8 @@ def _build_report(store: Path, **options) -> list[Path]:
 
 
 def run_report(args: argparse.Namespace) -> int:
+    if args.worst < 0:
+        raise FomcInputError("--worst", args.worst, "an integer >= 0 (worst cases per controller)")
     for path in _build_report(args.store, k_worst=args.worst):
         print(f"wrote {path}")
     return 0
@@ -122,6 +130,7 @@ def run_run(args: argparse.Namespace) -> int:
     from fomc.study.config import load_study
     from fomc.study.progress import Progress
     from fomc.study.run import run_study
+    from fomc.study.store import exclusive, open_for_writing
 
     if args.workers is not None and args.workers < 1:
         raise FomcInputError(
@@ -133,28 +142,30 @@ def run_run(args: argparse.Namespace) -> int:
     say = (lambda message: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
     say(_describe(study))
     command = " ".join(["fomc", *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
-    cluster = None
-    if args.scheduler is not None or args.workers is not None:
-        from fomc.study.dask_cluster import Cluster
-        from fomc.study.store import open_for_writing
+    # a folder fomc may not write is refused before a cluster starts; the store stays locked
+    # from here to the end of its report (a second run into it now is refused with one line)
+    open_for_writing(out)
+    with exclusive(out):
+        cluster = None
+        if args.scheduler is not None or args.workers is not None:
+            from fomc.study.dask_cluster import Cluster
 
-        open_for_writing(out)  # a folder fomc may not write is refused before a cluster starts
-
-        cluster = Cluster.connect(args.scheduler) if args.scheduler else Cluster.local(args.workers)
-    try:
-        summary = run_study(
-            study, out, resume=args.resume, force=args.force,
-            progress=None if args.quiet else Progress(), say=say, command=command,
-            cluster=cluster, use_cache=not args.no_cache,
-        )  # fmt: skip
-    finally:
-        if cluster is not None:
-            cluster.close()
-    if not args.no_report:
-        say("report ...")
-        for path in _build_report(out):
-            if path.suffix in (".md", ".html"):
-                print(f"wrote {path}")
+            cluster = (Cluster.connect(args.scheduler) if args.scheduler
+                       else Cluster.local(args.workers))  # fmt: skip
+        try:
+            summary = run_study(
+                study, out, resume=args.resume, force=args.force,
+                progress=None if args.quiet else Progress(), say=say, command=command,
+                cluster=cluster, use_cache=not args.no_cache,
+            )  # fmt: skip
+        finally:
+            if cluster is not None:
+                cluster.close()
+        if not args.no_report:
+            say("report ...")
+            for path in _build_report(out):
+                if path.suffix in (".md", ".html"):
+                    print(f"wrote {path}")
     share = summary.kernel_seconds / summary.seconds if summary.seconds else 0.0
     kernels = (
         f"of which the engine's kernels {summary.kernel_seconds:.1f} s ({100 * share:.0f} %"

@@ -254,3 +254,26 @@ def test_values_beyond_the_drawing_limit_are_said(tmp_path, monkeypatch):
                  "paired_adaptive_vs_linear.png"):
         assert figures.CLIPPED_NOTE in texts[name], name
     assert figures.CLIPPED_NOTE not in texts["convergence_time_ecdf.png"]
+
+
+def test_a_full_disk_while_writing_the_report_keeps_the_previous_files(tmp_path, monkeypatch):
+    """The report's files were written in place (``to_csv``, ``write_text``, ``savefig`` on the
+    final name): a full disk or a kill mid-write left half a report.md. Each is now written
+    under a temporary name and renamed; a failure names the file, keeps the previous one and
+    leaves no temporary behind."""
+    import errno
+    import os
+
+    store = _store(tmp_path)
+    build(store)
+    before = {p: p.read_bytes() for p in store.rglob("*") if p.is_file()}
+
+    def disk_full(descriptor):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", disk_full)  # every atomic write flushes before its rename
+    with pytest.raises(OSError) as raised:
+        build(store)
+    assert raised.value.errno == errno.ENOSPC
+    assert not [p for p in store.rglob("*") if p.name.endswith(".tmp")]
+    assert {p: p.read_bytes() for p in store.rglob("*") if p.is_file()} == before

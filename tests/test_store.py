@@ -547,3 +547,105 @@ def test_validate_report_and_a_refused_regress_start_no_taichi(reference, study_
     codes, no_runtime = json.loads(ran.stdout.strip().splitlines()[-1])
     assert codes == [0, 0, 2], ran.stderr
     assert no_runtime, "Taichi was started"
+
+
+# -- 9. found by trying it as a new user -------------------------------------------------------
+
+_HOLD_LOCK = (
+    "import fcntl, os, sys, time; "
+    "descriptor = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+    "fcntl.flock(descriptor, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)"
+)
+
+
+def test_a_second_run_into_a_store_being_written_is_refused_with_one_line(store, study_file,
+                                                                          capsys):  # fmt: skip
+    """Two runs into one --out at once: the second used to remove the first one's temporary
+    chunk files (the first then failed: '.cell0000_traj00000010.parquet.29732.tmp: No such file
+    or directory'). Now the one writing holds ``.fomc.lock`` and the other stops at once."""
+    manifest_before = (store / "manifest.json").read_bytes()
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD_LOCK, str(store / ".fomc.lock")],
+                              stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["run", str(study_file), "--out", str(store), "--quiet"]) == 2
+        line = _one_error_line(capsys)
+        assert str(store) in line and "another fomc command is writing this store" in line
+        assert main(["report", str(store)]) == 2
+        assert "another fomc command" in _one_error_line(capsys)
+        with pytest.raises(FomcInputError, match="another fomc command"):
+            run_study(study_from_mapping(SMALL), store)
+        assert (store / "manifest.json").read_bytes() == manifest_before  # nothing touched
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone (killed): its lock went with it, and the next run goes ahead
+    summary = run_study(study_from_mapping(SMALL), store)
+    assert summary.chunks_reused == 3 and not (store / ".fomc.lock").exists()
+
+
+def test_the_store_lock_is_reentrant_and_leaves_no_trace(tmp_path):
+    from fomc.study.store import LOCK, exclusive
+
+    out = tmp_path / "new"
+    with exclusive(out):
+        assert (out / LOCK).is_file()
+        with exclusive(out):  # the CLI holds it around run_study, which takes it again
+            pass
+        assert (out / LOCK).is_file()
+    assert not out.exists()  # created for the lock, nothing written: removed again
+    kept = tmp_path / "kept"
+    with exclusive(kept):
+        (kept / "manifest.json").write_text("{}")
+    assert sorted(p.name for p in kept.iterdir()) == ["manifest.json"]
+
+
+def test_a_broken_chunk_of_a_finished_store_is_named_and_recomputed(store, reference):
+    """A finished store whose table is whole used to reuse the table and say nothing about a
+    truncated chunk file beside it ('0 chunks run, 3 reused'): the chunk stayed broken."""
+    name = plan(study_from_mapping(SMALL))[1].file_name
+    chunk = store / "chunks" / name
+    chunk.write_bytes(chunk.read_bytes()[:100])
+    said = []
+    summary = run_study(study_from_mapping(SMALL), store, resume=True, say=said.append)
+    assert summary.chunks_run == 1 and summary.chunks_reused == 2
+    assert "not a readable parquet file" in _lines(said, name)[0]
+    reread = pd.read_parquet(chunk)
+    assert len(reread) == 1
+    pd.testing.assert_frame_equal(pd.read_parquet(store / TABLE), reference[1], check_exact=True)
+
+
+def test_a_full_disk_in_a_parquet_write_names_the_file(tmp_path, monkeypatch, capsys):
+    """pyarrow's OSError of a full disk names no file ('fomc: error: Error writing bytes to file.
+    Detail: [errno 28] No space left on device'): the line now names the file."""
+    import pyarrow.parquet as pq
+
+    from fomc.study.store import write_parquet
+
+    def full_disk(table, where, **options):
+        Path(where).write_bytes(b"PAR1 half")
+        raise OSError("Error writing bytes to file. Detail: [errno 28] No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", full_disk)
+    target = tmp_path / "chunk.parquet"
+    with pytest.raises(OSError) as raised:
+        write_parquet(pd.DataFrame({"a": [1.0]}), target)
+    assert raised.value.filename == str(target) and "No space left" in raised.value.strerror
+    assert list(tmp_path.iterdir()) == []  # neither the file nor its temporary
+
+
+def test_a_golden_path_that_cannot_be_a_file_is_refused_before_the_run(tmp_path, study_file,
+                                                                       capsys):  # fmt: skip
+    """``fomc regress STUDY FOLDER`` used to run the study, then say 'FOLDER: Is a directory';
+    a golden path below a file said 'File exists'."""
+    assert main(["regress", str(study_file), str(tmp_path)]) == 2
+    assert "a folder, not a golden file" in _one_error_line(capsys)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    assert main(["regress", str(study_file), str(blocker / "golden.json"), "--update"]) == 2
+    assert f"below {blocker}, which is a file" in _one_error_line(capsys)
+
+
+def test_report_worst_below_zero_is_an_error(reference, capsys):
+    assert main(["report", str(reference[0]), "--worst", "-3"]) == 2
+    assert _one_error_line(capsys).startswith("fomc: error: --worst: got -3")

@@ -20,6 +20,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from fomc.study.store import write_file  # noqa: E402
+
 # the project's controllers by their usual names; any other name gets a colour of SPARE by a
 # hash of its name, so it too is the same in every report (two unknown names may share one)
 FIXED_COLOURS = {"adaptive": "tab:red", "linear": "tab:blue", "pyragas": "tab:green",
@@ -94,8 +96,10 @@ def _save(figure, path: Path, title: str) -> Path:
     width = max(30, int(figure.get_figwidth() * 13))
     figure.suptitle(textwrap.fill(title, width), fontsize=10)
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    try:  # atomically (a full disk leaves the previous figure), the path named in an error
+        write_file(path, lambda temporary: figure.savefig(temporary, dpi=110, format="png"))
+    finally:
+        plt.close(figure)
     return path
 
 

@@ -24,6 +24,7 @@ one) or that does not read back as one is a one-line error, exit status 2, befor
 
 import json
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -123,6 +124,22 @@ def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
     return differences
 
 
+def check_golden_target(path: Path, update: bool) -> None:
+    """Refuse, before anything runs, a golden path that is a folder or below a file, and with
+    ``update`` one in a folder fomc may not write to (one line naming the path)."""
+    path = Path(path)
+    remedy = "a file path for the golden JSON"
+    if path.is_dir():
+        raise StoreError(path, "a folder, not a golden file", remedy)
+    for parent in reversed(path.parents):
+        if parent.exists() and not parent.is_dir():
+            raise StoreError(path, f"below {parent}, which is a file", remedy)
+    existing = next(p for p in path.parents if p.exists())
+    if update and not os.access(existing, os.W_OK | os.X_OK):
+        raise StoreError(existing, "fomc may not write here (permission denied)",
+                         "a folder you can write to for the golden file")  # fmt: skip
+
+
 def read_golden(path: Path) -> dict:
     """The golden file at ``path``, checked to be one (rows of cell, controller and metric values
     that are numbers, null or strings); anything else is a one-line error naming the path."""
@@ -158,6 +175,7 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
     from fomc.study.run import run_study
 
     study = load_study(study_path)
+    check_golden_target(golden_path, update)
     golden = None if update else read_golden(golden_path)
     ensure_runtime(arch)
     with tempfile.TemporaryDirectory() as scratch:

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from fomc.report import aggregate, figures
+from fomc.study.store import write_file, write_text
 
 # the names build() gives its figures; only files matching these are removed as stale
 FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
@@ -289,11 +290,13 @@ def _stopped_table(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str]) 
     return pd.DataFrame(rows)
 
 
-def _remove_stale_figures(figures_dir: Path) -> None:
-    """Remove the PNG files a previous build wrote (its own names only), before drawing anew."""
+def _remove_stale_figures(figures_dir: Path, drawn: list[Path]) -> None:
+    """Remove the PNG files a previous build wrote (its own names only) that this build did not
+    draw again: after drawing, so that a build that fails half-way keeps the previous figures."""
+    keep = {Path(path).resolve() for path in drawn}
     for pattern in FIGURE_PATTERNS:
         for path in figures_dir.glob(pattern):
-            if path.is_file():
+            if path.is_file() and path.resolve() not in keep:
                 path.unlink()
 
 
@@ -409,11 +412,10 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
 
     figures_dir = store / "figures"
     figures_dir.mkdir(exist_ok=True)
-    _remove_stale_figures(figures_dir)
     written = []
     for name, frame in (("summary", summary), ("paired", paired),
                         ("worst_cases", aggregate.never_as_infinity(worst))):  # fmt: skip
-        frame.to_csv(store / f"{name}.csv", index=False)
+        write_file(store / f"{name}.csv", lambda path, f=frame: f.to_csv(path, index=False))
         written.append(store / f"{name}.csv")
 
     blocks = [_Block("h1", f"Study {study}"), _Block("h2", "What was run")]
@@ -605,10 +607,12 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     else:
         blocks.append(_Block("p", "None listed (0 per controller asked for)."))
 
-    (store / "report.md").write_text(_markdown(blocks, store))
-    (store / "report.html").write_text(_html(blocks, study))
+    # atomically: a full disk or a kill mid-write leaves the previous report, not half of one
+    write_text(store / "report.md", _markdown(blocks, store))
+    write_text(store / "report.html", _html(blocks, study))
     written += [store / "report.md", store / "report.html"]
     written += [block.path for block in blocks if block.kind == "figure"]
+    _remove_stale_figures(figures_dir, written)
     return written
 
 

@@ -27,6 +27,7 @@ Taichi, but compiles and runs nothing).
 from __future__ import annotations
 
 import copy
+import decimal
 import functools
 import hashlib
 import itertools
@@ -34,6 +35,7 @@ import json
 import math
 import re
 import stat
+import sys
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -393,8 +395,49 @@ def _finite(value: Any) -> float | None:
         number = float(value)
     except OverflowError:
         return None
+    if not math.isfinite(number) or 0.0 < abs(number) < sys.float_info.min:
+        # a subnormal number (5e-324) reads as 0 once Taichi has set the CPU's flush-to-zero
+        # mode: a tolerance of 5e-324 validated, then was refused as 0.0 by fomc run
+        return None
     # + 0.0 turns -0.0 into 0.0: NumPy refuses uniform(0.0, -0.0), and the digest is of values
-    return number + 0.0 if math.isfinite(number) else None
+    return number + 0.0
+
+
+_MIN_NORMAL = decimal.Decimal(sys.float_info.min)  # exactly the smallest normal double
+
+
+class _SubnormalText:
+    """The text of a TOML float below the smallest normal double in magnitude (and not 0)."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+    def __repr__(self) -> str:  # an error line shows it as the number it was written as
+        return self.text
+
+
+def _parse_float(text: str) -> float | _SubnormalText:
+    """tomllib's float parser, made the same in every process: once Taichi has started, the CPU
+    flushes subnormal results to zero, so ``float("5e-324")`` is 0.0 in ``fomc run`` and 5e-324
+    in ``fomc validate`` (which starts no Taichi). A number that small is kept as its text (the
+    decision is in decimal arithmetic, which no CPU mode changes) and refused by _shape_errors."""
+    value = decimal.Decimal(text)
+    if value.is_finite() and value != 0 and abs(value) < _MIN_NORMAL:
+        return _SubnormalText(text)
+    return float(text)
+
+
+def _subnormal(value: Any) -> bool:
+    """Whether ``value`` is a float (or int) of magnitude below the smallest normal double, or
+    the text of one (:func:`_parse_float`)."""
+    if isinstance(value, _SubnormalText):
+        return True
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return 0.0 < abs(float(value)) < sys.float_info.min
+    except OverflowError:
+        return False
 
 
 def _range_text(low, high, low_open) -> str:
@@ -776,8 +819,9 @@ def _with_values(data: dict, values: dict[str, Any]) -> dict:
 
 
 def _shape_errors(data: Any) -> list[FomcInputError]:
-    """Nesting deeper than MAX_DEPTH or more than MAX_VALUES values, found without recursion (a
-    recursive walk, a deep copy or a repr of 10^4 nested tables would exhaust Python's stack)."""
+    """Nesting deeper than MAX_DEPTH, more than MAX_VALUES values or a subnormal number, found
+    without recursion (a recursive walk, a deep copy or a repr of 10^4 nested tables would
+    exhaust Python's stack)."""
     errors = []
     count = 0
     stack: list[tuple[Any, str, int]] = [(data, "", 0)]
@@ -788,6 +832,10 @@ def _shape_errors(data: Any) -> list[FomcInputError]:
         elif isinstance(value, list):
             items = [(f"{path}[{i}]", item) for i, item in enumerate(value)]
         else:
+            if _subnormal(value):
+                allowed = f"0 or a number of magnitude >= {sys.float_info.min:.8g} (a subnormal "
+                errors.append(FomcInputError(path or "study file", value, allowed + "number "
+                                             "reads as 0 in the engine)"))  # fmt: skip
             continue
         if depth >= MAX_DEPTH:
             errors.append(
@@ -1094,7 +1142,7 @@ def load_study(path: str | Path) -> Study:
         ) from None
     text = text.removeprefix("\ufeff")  # a byte-order mark some editors write: not TOML's
     try:
-        data = tomllib.loads(text)
+        data = tomllib.loads(text, parse_float=_parse_float)
     except tomllib.TOMLDecodeError as error:
         raise FomcInputError(
             "study file", where, f"valid TOML ({shown(str(error), 160)})"

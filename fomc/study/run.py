@@ -323,11 +323,23 @@ def run_study(
 
     ``cluster``: None (in this process), or a :class:`fomc.study.dask_cluster.Cluster` whose
     workers compute the chunks; this process writes them, so the store is the same.
-    ``use_cache``: False recomputes every cell's orbit search instead of reading the cache."""
+    ``use_cache``: False recomputes every cell's orbit search instead of reading the cache.
+
+    The store is locked (:func:`fomc.study.store.exclusive`) for the whole run: a second run into
+    the same folder at the same time is refused with one line."""
+    out = Path(out)
+    store.open_for_writing(out)  # a path fomc may not write is refused before a folder is made
+    with store.exclusive(out):
+        return _run_locked(study, out, resume=resume, force=force, progress=progress, say=say,
+                           command=command, cluster=cluster, use_cache=use_cache)  # fmt: skip
+
+
+def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress, say,
+                command: str, cluster, use_cache: bool) -> RunSummary:  # fmt: skip
+    """:func:`run_study` once the store's lock is held."""
     from fomc.engine.runtime import ensure_runtime
 
     started = time.perf_counter()
-    out = Path(out)
     chunks_dir = out / store.CHUNKS
     manifest_path = out / MANIFEST
     # 1. everything that can refuse or fail, before anything is written
@@ -391,8 +403,9 @@ def run_study(
     done, table = set(), None
     if continuing:
         done, rejected = _reusable_chunks(study, chunk_plan, chunks_dir)
-        if len(done) < len(chunk_plan) and previous.get("finished") is not None:
-            # the chunk files are gone (they are not committed) but the finished table is here
+        if len(done) < len(chunk_plan) and not rejected and previous.get("finished") is not None:
+            # the chunk files are gone (they are not committed) but the finished table is here;
+            # a chunk file that is there but broken is named and recomputed, not hidden by it
             table = store.complete_table(
                 out / TABLE, study.digest, study.trajectories, [c.index for c in study.cells],
                 list(study.cells[0].controllers),

@@ -30,7 +30,8 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from fomc.errors import FomcInputError
@@ -42,9 +43,11 @@ MANIFEST = "manifest.json"
 TABLE = "trajectories.parquet"
 SAMPLES = "samples.parquet"
 CHUNKS = "chunks"
+FIGURES = "figures"  # the report's figures
 CHUNK_METADATA = b"fomc_chunk"
 TABLE_METADATA = b"fomc_table"
 REPORT_FILES = "report_files"  # manifest key: the report's files, relative to the store
+LOCK = ".fomc.lock"  # held (flock) by the one fomc command writing the store; removed after
 
 _TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
 _LEGACY_KEYS = {"study", "digest", "chunks", "cells", "source"}
@@ -80,7 +83,24 @@ def write_parquet(
         table = table.replace_schema_metadata(
             {**(table.schema.metadata or {}), key: json.dumps(metadata).encode()}
         )
-    return write_atomic(path, lambda temporary: pq.write_table(table, temporary))
+    return write_file(path, lambda temporary: pq.write_table(table, temporary))
+
+
+def write_file(path: str | Path, write) -> Path:
+    """``write(temporary)`` then rename onto ``path`` (:func:`fomc.json_output.write_atomic`: on a
+    failure the temporary is removed and ``path`` keeps what it held), with the path named in
+    the error: pyarrow's and matplotlib's ``OSError`` of a full disk names no file."""
+    try:
+        return write_atomic(path, write)
+    except OSError as error:
+        if error.filename is not None:
+            raise
+        raise OSError(error.errno, error.strerror or _first_line(error), str(path)) from error
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """``text`` (UTF-8) into ``path`` atomically, the path named in an error (write_file)."""
+    return write_file(path, lambda temporary: Path(temporary).write_text(text, encoding="utf-8"))
 
 
 # -- reading -----------------------------------------------------------------------------------
@@ -182,7 +202,7 @@ def _holds_nothing(folder: Path) -> bool:
     """Nothing but fomc's own temporaries and empty ``chunks/`` (what a run that failed before its
     manifest was written can leave)."""
     for entry in folder.iterdir():
-        if _is_temporary(entry):
+        if _is_temporary(entry) or (entry.name == LOCK and entry.is_file()):
             continue
         if entry.name == CHUNKS and entry.is_dir() and _holds_nothing(entry):
             continue
@@ -224,11 +244,69 @@ def open_for_writing(out: str | Path) -> dict | None:
     return manifest
 
 
+_HELD: dict[str, int] = {}  # the stores this process holds the lock of, and how often
+
+
+@contextmanager
+def exclusive(out: str | Path) -> Iterator[None]:
+    """Hold the store's lock (``out/.fomc.lock``, an advisory ``flock``) while writing to it: a
+    second fomc command writing the same store at the same time is refused with one line instead
+    of removing the first one's temporary files and overwriting its manifest. The lock dies with
+    its process (a killed run leaves a file that locks nothing); it is re-entrant within one
+    process. Creates ``out`` (and removes it again if it is still empty at the end)."""
+    out = Path(out)
+    key = os.path.realpath(out)
+    if key in _HELD:
+        _HELD[key] += 1
+        try:
+            yield
+        finally:
+            _HELD[key] -= 1
+        return
+    try:
+        import fcntl
+    except ImportError:  # not a POSIX system: no lock (nothing else changes)
+        yield
+        return
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / LOCK
+    while True:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(descriptor)
+            raise StoreError(
+                out,
+                f"another fomc command is writing this store now (it holds {LOCK})",
+                "wait for it to end, or use another --out",
+            ) from None
+        try:  # the holder before us may have removed the file we opened: lock the new one
+            if os.stat(path).st_ino == os.fstat(descriptor).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(descriptor)
+    _HELD[key] = 1
+    try:
+        yield
+    finally:
+        del _HELD[key]
+        path.unlink(missing_ok=True)  # while still locked: a waiter re-checks the inode
+        os.close(descriptor)
+        if created:
+            try:
+                out.rmdir()  # only if nothing was written
+            except OSError:
+                pass
+
+
 def remove_stale_temporaries(out: Path) -> list[Path]:
-    """Remove the temporary files (``.NAME.PID.tmp``) an interrupted write left in the store and
-    its ``chunks/``; return them."""
+    """Remove the temporary files (``.NAME.PID.tmp``) an interrupted write left in the store, its
+    ``chunks/`` and ``figures/``; return them."""
     removed = []
-    for folder in (out, out / CHUNKS):
+    for folder in (out, out / CHUNKS, out / FIGURES):
         if folder.is_dir():
             for entry in sorted(folder.iterdir()):
                 if _is_temporary(entry):

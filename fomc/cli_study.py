@@ -83,8 +83,8 @@ def _build_report(store: Path, **options) -> list[Path]:
     from fomc.study.store import exclusive, read_manifest, read_table
 
     read_manifest(store)
-    read_table(store)
     with exclusive(store):  # no run (or other report) writes the store meanwhile
+        read_table(store)
         return _build_report_locked(store, **options)
 
 

@@ -44,6 +44,19 @@ def test_cluster_table_is_identical_to_in_process(cluster, in_process, tmp_path)
     assert {"kind": "dask", "local": True}.items() <= cluster.describe().items()
 
 
+def test_the_table_with_each_plant_s_own_orbit_is_identical_to_in_process(cluster, tmp_path):
+    """metrics.reference = "own": each chunk's batched Newton runs on a worker; the table is
+    bitwise the one in-process, in chunks of another size too."""
+    own = {**STUDY, "metrics": {**STUDY.get("metrics", {}), "reference": "own"}}
+    run_study(study_from_mapping(own), tmp_path / "here")
+    here = pd.read_parquet(tmp_path / "here" / TABLE)
+    assert here["reference_found"].any()
+    other_chunks = {**own, "engine": {**own["engine"], "chunk": 3}}
+    run_study(study_from_mapping(other_chunks), tmp_path / "there", cluster=cluster)
+    there = pd.read_parquet(tmp_path / "there" / TABLE)
+    pd.testing.assert_frame_equal(there, here, check_exact=True)
+
+
 class _Hook:
     """A progress reporter that acts after ``after`` chunks have arrived."""
 

@@ -649,3 +649,15 @@ def test_a_golden_path_that_cannot_be_a_file_is_refused_before_the_run(tmp_path,
 def test_report_worst_below_zero_is_an_error(reference, capsys):
     assert main(["report", str(reference[0]), "--worst", "-3"]) == 2
     assert _one_error_line(capsys).startswith("fomc: error: --worst: got -3")
+
+
+def test_a_report_deletes_no_figure_of_the_user_s_that_matches_its_names(store, capsys):
+    """The report removed every ``figures/paired_*.png`` (its names) before drawing, a user's
+    file of that name in a fomc store too; now only the files the manifest lists as fomc's."""
+    assert main(["report", str(store)]) == 0
+    mine = store / "figures" / "paired_mine_vs_theirs.png"
+    mine.write_bytes(b"the user's figure")
+    assert main(["report", str(store)]) == 0
+    assert mine.read_bytes() == b"the user's figure"
+    listed = json.loads((store / "manifest.json").read_text())["report_files"]
+    assert "figures/paired_mine_vs_theirs.png" not in listed

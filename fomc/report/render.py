@@ -290,13 +290,21 @@ def _stopped_table(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str]) 
     return pd.DataFrame(rows)
 
 
-def _remove_stale_figures(figures_dir: Path, drawn: list[Path]) -> None:
+def _remove_stale_figures(figures_dir: Path, drawn: list[Path], manifest: dict) -> None:
     """Remove the PNG files a previous build wrote (its own names only) that this build did not
-    draw again: after drawing, so that a build that fails half-way keeps the previous figures."""
+    draw again: after drawing, so that a build that fails half-way keeps the previous figures.
+    In a fomc store (its manifest has the marker) only the files its manifest lists as the
+    report's are removed: a user's ``figures/paired_mine.png`` is not fomc's to delete."""
+    from fomc.study.store import MARKER, REPORT_FILES, listed
+
     keep = {Path(path).resolve() for path in drawn}
+    ours = None
+    if manifest.get(MARKER) is not None:
+        ours = {(figures_dir.parent / name).resolve() for name in listed(manifest, REPORT_FILES)}
     for pattern in FIGURE_PATTERNS:
         for path in figures_dir.glob(pattern):
-            if path.is_file() and path.resolve() not in keep:
+            resolved = path.resolve()
+            if path.is_file() and resolved not in keep and (ours is None or resolved in ours):
                 path.unlink()
 
 
@@ -612,7 +620,7 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     write_text(store / "report.html", _html(blocks, study))
     written += [store / "report.md", store / "report.html"]
     written += [block.path for block in blocks if block.kind == "figure"]
-    _remove_stale_figures(figures_dir, written)
+    _remove_stale_figures(figures_dir, written, manifest)
     return written
 
 

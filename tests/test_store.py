@@ -661,3 +661,23 @@ def test_a_report_deletes_no_figure_of_the_user_s_that_matches_its_names(store, 
     assert mine.read_bytes() == b"the user's figure"
     listed = json.loads((store / "manifest.json").read_text())["report_files"]
     assert "figures/paired_mine_vs_theirs.png" not in listed
+
+
+def test_a_plant_without_a_upo_for_a_linear_controller_is_one_line_naming_it(tmp_path,
+                                                                             monkeypatch):
+    """The line read "controllers.linear: got 'no unstable period-T orbit found in cell 0';
+    allowed: a plant with a UPO": it now says what the controller needs, where the search ran
+    and what to change; nothing is written."""
+    from types import SimpleNamespace
+
+    import fomc.orbits
+
+    monkeypatch.setattr(fomc.orbits, "find_orbits", lambda *_, **__: SimpleNamespace(
+        target=None, target_index=None, orbits=[]))  # fmt: skip
+    out = tmp_path / "out"
+    with pytest.raises(FomcInputError) as raised:
+        run_study(study_from_mapping(SMALL), out)
+    assert raised.value.field == "controllers.linear"
+    assert "kind = 'linear' (it tracks the UPO)" in str(raised.value)
+    assert "the orbit search of duffing at alpha = " in str(raised.value)
+    assert "found none in cell 0" in str(raised.value) and not out.exists()

@@ -112,9 +112,13 @@ def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True
     target = search.target if search.target_index is not None else None
     for name, settings in cell.controllers.items():
         if settings.needs_orbit and target is None:
+            where = ", ".join(f"{path} = {value!r}" for path, value in cell.coordinates.items())
             raise FomcInputError(
-                f"controllers.{name}", "no unstable period-T orbit found in cell "
-                f"{cell.index}", "a plant with a UPO to target (see fomc upo)",
+                f"controllers.{name}", f"kind = {settings.name!r} (it tracks the UPO)",
+                f"a controller that needs no orbit, or a plant with an unstable period-T orbit: "
+                f"the orbit search of {plant.name} at alpha = {cell.alpha:g}, T = "
+                f"{cell.period:.6g} s found none in cell {cell.index}"
+                + (f" ({where})" if where else "") + " (see fomc upo)",
             )  # fmt: skip
     orbit = {"found": len(search.orbits), "target_index": search.target_index}
     if target is not None:

@@ -152,3 +152,13 @@ def test_a_sparse_manifest_still_gives_a_report(tmp_path, manifest):
     text = (store / "report.md").read_text()
     assert text.startswith("# Study store\n")  # named after its folder
     assert "metric tolerance (0.05)" in text and "## Worst cases" in text
+
+
+def test_a_study_where_every_run_stopped_says_so_without_self_contradiction(tmp_path):
+    """Seen on a study whose initial states sit at the state bound: 'so the error figures show
+    the other runs' (there were none) and '93 to 93 scenarios', '24.5 to 24.5 points'."""
+    store = report_tables.store(tmp_path / "store", report_tables.table(stopped=1.0))
+    build(store)
+    text = " ".join((store / "report.md").read_text().split())
+    assert "so the error figures show no run." in text and "the other runs" not in text
+    assert not re.search(r"\b([\d.]+) to \1\b", text), re.search(r"\b([\d.]+) to \1\b", text)

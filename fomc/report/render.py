@@ -290,6 +290,12 @@ def _stopped_table(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str]) 
     return pd.DataFrame(rows)
 
 
+def _span(low: float, high: float, spec: str) -> str:
+    """"24.5 to 31.0", or "24.5" where both read the same."""
+    low_text, high_text = format(low, spec), format(high, spec)
+    return low_text if low_text == high_text else f"{low_text} to {high_text}"
+
+
 def _remove_stale_figures(figures_dir: Path, drawn: list[Path], manifest: dict) -> None:
     """Remove the PNG files a previous build wrote (its own names only) that this build did not
     draw again: after drawing, so that a build that fails half-way keeps the previous figures.
@@ -440,8 +446,9 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         blocks.append(_Block("p", (
             f"{len(stopped)} of {len(table)} runs stopped before the horizon: "
             f"{_stop_text(table, words=True)}. They are counted in every share above as not "
-            "converged, their times as never, and they have no steady-state error (n/a), so the "
-            "error figures show the other runs.")))
+            "converged, their times as never, and they have no steady-state error (n/a; "
+            "+infinity in the error quantiles), so the error figures show "
+            + ("the other runs." if len(stopped) < len(table) else "no run."))))
         blocks.append(_Block("table", table=_stopped_table(summary, table, axes)))
     else:
         blocks.append(_Block("p", f"None: all {len(table)} runs reached the horizon."))
@@ -457,11 +464,11 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     half = summary["success_half_width"]
     blocks.append(_Block("h2", "Is the study big enough?"))
     blocks.append(_Block("p", (
-        f"The success intervals above are {100 * half.min():.1f} to {100 * half.max():.1f} "
+        f"The success intervals above are {_span(100 * half.min(), 100 * half.max(), '.1f')} "
         f"percentage points wide on each side. Any success probability to within +-2 points at "
         f"95 % needs {int(summary['needed_for_2pct_any_p'].iloc[0])} scenarios per cell "
         f"(Hoeffding); at the observed probabilities, "
-        f"{int(summary['needed_for_2pct'].min())} to {int(summary['needed_for_2pct'].max())} "
+        f"{_span(summary['needed_for_2pct'].min(), summary['needed_for_2pct'].max(), '.0f')} "
         f"(the Wilson interval's half-width at the observed share). This study has "
         f"{n_per_cell} per cell."
     )))  # fmt: skip

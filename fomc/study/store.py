@@ -7,6 +7,11 @@ Layout of a store (a folder; ``fomc run`` defaults to ``runs/<study name>/``)::
     trajectories.parquet                    every chunk, gathered (labelled "fomc_table")
     samples.parquet                         decimated time series for the report's figures
     report.md, report.html, *.csv, figures/ the report (the files are listed in the manifest)
+    .fomc.lock                              held (flock) by the one command writing the store
+
+Concurrency: ``fomc run`` and ``fomc report`` hold the store's lock while they write it; a second
+one started meanwhile stops with one line (:func:`exclusive`). The lock dies with its process,
+so a killed run blocks nothing (its lock file is reused and removed by the next run).
 
 Ownership: fomc writes only into a folder that is missing, empty, or a store of its own (a
 ``manifest.json`` carrying the ``fomc_store`` marker; a manifest written before the marker existed,

@@ -1,11 +1,13 @@
 """What trying fomc as a new user found that the other tests did not: validation whose verdict
-depended on whether Taichi had been loaded (a subnormal number)."""
+depended on whether Taichi had been loaded (a subnormal number), a study of millions of chunk
+files."""
 
 import copy
 import os
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -59,3 +61,19 @@ def test_a_subnormal_float_in_a_mapping_is_refused():
     with pytest.raises(StudyErrors) as raised:
         study_from_mapping(data)
     assert raised.value.field == "metrics.tolerance" and "subnormal" in str(raised.value)
+
+
+def test_a_study_of_millions_of_chunk_files_is_refused_quickly():
+    """50,000 trajectories x 1000 cells in chunks of 1 validated (1e8 rows is the table's cap)
+    and would have planned 5e7 chunk files and a 1.5 GB manifest before its first result."""
+    data = copy.deepcopy(SMALL)
+    data["study"]["trajectories"] = 200_001
+    data["engine"]["chunk"] = 1
+    started = time.perf_counter()
+    with pytest.raises(StudyErrors) as raised:
+        study_from_mapping(data)
+    assert time.perf_counter() - started < 5  # measured: well under 0.1 s
+    assert raised.value.field == "engine.chunk"
+    assert "at least 3 trajectories per chunk" in str(raised.value)
+    data["engine"]["chunk"] = 3  # 66,667 chunks: allowed
+    assert len(study_from_mapping(data).cells) == 1

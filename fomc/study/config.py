@@ -942,6 +942,10 @@ def study_from_mapping(data: Any) -> Study:
 MAX_ROWS = 100_000_000
 #: What one chunk's full memory may take: every past right-hand side of every state (8 bytes).
 MAX_CHUNK_BYTES = 16 * 2**30
+#: Chunk files a study may have (each is a file, a line of the manifest and a kernel launch per
+#: controller): 1000 cells of 1 trajectory (1000 chunks) ran in 47 s, but 5e7 rows in chunks of
+#: 1 would be 5e7 files and a manifest of 1.5 GB before the first result.
+MAX_CHUNKS = 100_000
 
 
 def _size_errors(
@@ -962,6 +966,15 @@ def _size_errors(
                 trajectories,
                 f"at most {MAX_ROWS:.0e} table rows in all (trajectories x controllers x cells "
                 f"= {rows:.3g})",
+            )  # fmt: skip
+        )
+    chunks = len(cells) * -(-trajectories // chunk)
+    if chunks > MAX_CHUNKS:
+        errors.append(
+            FomcInputError(
+                "engine.chunk", chunk, f"at least {-(-trajectories * len(cells) // MAX_CHUNKS)} "
+                f"trajectories per chunk: at most {MAX_CHUNKS} chunk files in all (cells x "
+                f"ceil(trajectories / chunk) = {chunks})",
             )  # fmt: skip
         )
     series_rows = sum(

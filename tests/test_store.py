@@ -681,3 +681,24 @@ def test_a_plant_without_a_upo_for_a_linear_controller_is_one_line_naming_it(tmp
     assert "kind = 'linear' (it tracks the UPO)" in str(raised.value)
     assert "the orbit search of duffing at alpha = " in str(raised.value)
     assert "found none in cell 0" in str(raised.value) and not out.exists()
+
+
+def test_force_on_a_store_from_before_the_marker_removes_its_report_too(store, capsys):
+    """The committed reports were written before the manifest listed the report's files:
+    scripts/rebuild_reports.sh (--force) left their old figures (paired_steady_state_error.png)
+    beside the new report. Format 0: the report's files by their names are fomc's."""
+    assert main(["report", str(store)]) == 0
+    old_figure = store / "figures" / "paired_steady_state_error.png"
+    old_figure.write_bytes(b"a figure of an older fomc")
+    mine = store / "figures" / "my_plot.png"
+    mine.write_bytes(b"the user's")
+
+    def to_format_0(manifest):
+        del manifest["fomc_store"], manifest["report_files"]
+
+    _edit_manifest(store, to_format_0)
+    said = []
+    run_study(study_from_mapping(SMALL), store, force=True, say=said.append)
+    assert not old_figure.exists() and not (store / "report.md").exists()
+    assert not (store / "summary.csv").exists()
+    assert mine.read_bytes() == b"the user's"

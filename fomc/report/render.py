@@ -31,12 +31,8 @@ import numpy as np
 import pandas as pd
 
 from fomc.report import aggregate, figures
-from fomc.study.store import write_file, write_text
+from fomc.study.store import FIGURE_PATTERNS, write_file, write_text
 
-# the names build() gives its figures; only files matching these are removed as stale
-FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
-                   "steady_state_error_ecdf.png", "steady_state_error_max_ecdf.png",
-                   "paired_*.png", "robustness_*.png", "samples_cell*.png")  # fmt: skip
 NO_POSITIVE_ERROR = ("no run has a finite error above 0 (every run stopped, or its error is "
                      "exactly 0), so there is nothing to put on a log axis")
 MAX_SERIES_CELLS = 6  # example time series: every cell up to this many, else a spread selection

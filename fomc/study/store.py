@@ -54,6 +54,14 @@ TABLE_METADATA = b"fomc_table"
 REPORT_FILES = "report_files"  # manifest key: the report's files, relative to the store
 LOCK = ".fomc.lock"  # held (flock) by the one fomc command writing the store; removed after
 
+#: The names the report gives its figures (in ``figures/``): only files matching these are ever
+#: removed as stale, and in a store of format 0 (whose manifest lists no report files) they and
+#: the report's own names are the report's files.
+FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
+                   "steady_state_error_ecdf.png", "steady_state_error_max_ecdf.png",
+                   "paired_*.png", "robustness_*.png", "samples_cell*.png")  # fmt: skip
+REPORT_NAMES = ("report.md", "report.html", "summary.csv", "paired.csv", "worst_cases.csv")
+
 _TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
 _LEGACY_KEYS = {"study", "digest", "chunks", "cells", "source"}
 
@@ -336,10 +344,15 @@ def _inside(out: Path, relative: str) -> Path | None:
 
 def files_written(out: Path, manifest: dict) -> list[Path]:
     """The files a store's manifest says fomc wrote (the planned chunks, the table, the samples,
-    the listed report files), those that exist."""
+    the listed report files; in a format-0 store the report's files by their names), those that
+    exist."""
     names = [f"{CHUNKS}/{name}" for name in listed(manifest, "chunks") if "/" not in name]
     names += [TABLE, SAMPLES]
     names += listed(manifest, REPORT_FILES)
+    if store_format(manifest) == 0:  # written before the report's files were listed: its names
+        names += list(REPORT_NAMES)
+        names += [f"{FIGURES}/{path.name}" for pattern in FIGURE_PATTERNS
+                  for path in sorted((out / FIGURES).glob(pattern))]  # fmt: skip
     paths = [_inside(out, name) for name in names]
     return [path for path in dict.fromkeys(paths) if path is not None and path.is_file()]
 

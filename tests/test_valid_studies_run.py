@@ -26,12 +26,14 @@ from fomc.study.config import MAX_STATE, study_from_mapping
 from fomc.study.run import TABLE, run_study
 
 TWO_PI = 2 * math.pi
-numbers = st.floats(allow_nan=False, allow_infinity=False)
+# subnormal numbers are refused (Taichi flushes them to 0): not valid studies
+numbers = st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=False)
 
 
 def _bounded(low: float, high: float):
     """Floats in [low, high], the bounds themselves often (where overflow would start)."""
-    return st.one_of(st.sampled_from([low, high]), st.floats(low, high, allow_nan=False))
+    inside = st.floats(low, high, allow_nan=False, allow_subnormal=False)
+    return st.one_of(st.sampled_from([low, high]), inside)
 
 
 def _distribution(low: float, high: float):

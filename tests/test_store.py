@@ -313,6 +313,17 @@ def _damage(store: Path, how: str) -> None:
     elif how == "truncated table":
         path = store / TABLE
         path.write_bytes(path.read_bytes()[:500])
+    # readable parquet files that are not what fomc wrote: a KeyError or IndexError in the report
+    elif how == "foreign table":
+        pd.DataFrame({"a": [1.0]}).to_parquet(store / TABLE)
+    elif how == "empty table":
+        pd.read_parquet(store / TABLE).iloc[:0].to_parquet(store / TABLE)
+    elif how == "a text column in the table":
+        pd.read_parquet(store / TABLE).assign(convergence_time="x").to_parquet(store / TABLE)
+    elif how == "corrupted samples":
+        (store / "samples.parquet").write_bytes(b"PAR1 and nothing else")
+    elif how == "foreign samples":
+        pd.DataFrame({"a": [1.0]}).to_parquet(store / "samples.parquet")
 
 
 @pytest.mark.parametrize("command, damage", [
@@ -323,6 +334,11 @@ def _damage(store: Path, how: str) -> None:
     ("report", "manifest without its cells"),
     ("simulate", "manifest without its cells"),
     ("report", "truncated table"),
+    ("report", "foreign table"),
+    ("report", "empty table"),
+    ("report", "a text column in the table"),
+    ("report", "corrupted samples"),
+    ("report", "foreign samples"),
     ("simulate", "truncated manifest"),
     ("simulate", "missing manifest"),
     ("regress", "truncated manifest"),

@@ -31,7 +31,15 @@ import numpy as np
 import pandas as pd
 
 from fomc.report import aggregate, figures
-from fomc.study.store import FIGURE_PATTERNS, write_file, write_text
+from fomc.study.store import (
+    FIGURE_PATTERNS,
+    SAMPLES,
+    TABLE,
+    StoreError,
+    read_table,
+    write_file,
+    write_text,
+)
 
 NO_POSITIVE_ERROR = ("no run has a finite error above 0 (every run stopped, or its error is "
                      "exactly 0), so there is nothing to put on a log axis")
@@ -286,6 +294,43 @@ def _stopped_table(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str]) 
     return pd.DataFrame(rows)
 
 
+#: What a report reads of the table and of the sample series: (column, kind), kind "integer",
+#: "number" (a bool counts) or "text".
+TABLE_COLUMNS = (("cell", "integer"), ("trajectory", "integer"), ("controller", "text"),
+                 ("status", "text"), ("converged", "number"), ("convergence_time", "number"),
+                 ("periodicity_time", "number"), ("steady_state_error", "number"),
+                 ("periodicity_error", "number"), ("control_rms", "number"),
+                 ("control_peak", "number"), ("control_steady_rms", "number"),
+                 ("k_hat_final", "number"), ("state_peak", "number"))  # fmt: skip
+SAMPLE_COLUMNS = (("cell", "integer"), ("trajectory", "integer"), ("controller", "text"),
+                  ("t", "number"), ("x1", "number"), ("u", "number"))  # fmt: skip
+
+
+def _checked(store: Path, name: str, columns, rows_needed: bool = False) -> pd.DataFrame:
+    """``store/name`` read (a corrupted file is a StoreError) and checked to hold ``columns`` of
+    their kinds: a table fomc did not write (or one edited by hand) is one line naming the file
+    and what it lacks, not a KeyError from deep in the report."""
+    frame = read_table(store, name)
+    kinds = {"integer": pd.api.types.is_integer_dtype, "number": lambda c: (
+        pd.api.types.is_numeric_dtype(c) or pd.api.types.is_bool_dtype(c)),
+        "text": lambda c: pd.api.types.is_object_dtype(c) or pd.api.types.is_string_dtype(c)}
+    missing = [column for column, _ in columns if column not in frame.columns]
+    wrong = [f"{column} ({kind})" for column, kind in columns
+             if column in frame.columns and not kinds[kind](frame[column])]  # fmt: skip
+    remedy = ("remove it and rerun the study into this folder with --resume" if name == SAMPLES
+              else "rerun the study into this folder with --resume: the table is rebuilt from "
+              "its chunks")  # fmt: skip
+    if missing:
+        raise StoreError(store / name, f"not a table of a fomc study: no column "
+                         f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}", remedy)
+    if wrong:
+        raise StoreError(store / name, f"columns of the wrong kind: {', '.join(wrong[:5])}",
+                         remedy)  # fmt: skip
+    if rows_needed and not len(frame):
+        raise StoreError(store / name, "no rows: a study has at least one trajectory", remedy)
+    return frame
+
+
 def _span(low: float, high: float, spec: str) -> str:
     """"24.5 to 31.0", or "24.5" where both read the same."""
     low_text, high_text = format(low, spec), format(high, spec)
@@ -400,9 +445,8 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     store = Path(store)
     manifest = json.loads((store / "manifest.json").read_text())
     manifest = manifest if isinstance(manifest, dict) else {}
-    table = pd.read_parquet(store / "trajectories.parquet")
-    samples = pd.read_parquet(store / "samples.parquet") if (store / "samples.parquet").exists() \
-        else None  # fmt: skip
+    table = _checked(store, TABLE, TABLE_COLUMNS, rows_needed=True)
+    samples = _checked(store, SAMPLES, SAMPLE_COLUMNS) if (store / SAMPLES).exists() else None
     try:
         seed = int(manifest.get("seed", 0))
     except (TypeError, ValueError):

@@ -718,3 +718,17 @@ def test_force_on_a_store_from_before_the_marker_removes_its_report_too(store, c
     assert not old_figure.exists() and not (store / "report.md").exists()
     assert not (store / "summary.csv").exists()
     assert mine.read_bytes() == b"the user's"
+
+
+def test_a_rerun_replaces_sample_series_that_are_not_this_study_s(tmp_path, study_file, capsys):
+    """A finished store's samples.parquet was reused whenever it read as parquet: a foreign one
+    stayed, and every report of the store failed on it. Now only series labelled with the
+    study's digest are reused."""
+    out = tmp_path / "out"
+    assert main(["run", str(study_file), "--out", str(out), "--quiet", "--no-report"]) == 0
+    written = pd.read_parquet(out / "samples.parquet")
+    pd.DataFrame({"a": [1.0]}).to_parquet(out / "samples.parquet")
+    assert main(["run", str(study_file), "--out", str(out), "--quiet"]) == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "samples.parquet"), written,
+                                  check_exact=True)  # fmt: skip
+    assert (out / "report.md").is_file()

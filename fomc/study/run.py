@@ -463,14 +463,15 @@ def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress,
         label = {"digest": study.digest, "rows": len(table)}
         store.write_parquet(table, out / TABLE, label, key=store.TABLE_METADATA)
     # a finished run of the same study left its sample series: they are the same, keep them
-    samples_kept = continuing and previous.get("finished") is not None and (
-        out / SAMPLES).is_file() and store.readable_parquet(out / SAMPLES)  # fmt: skip
+    samples_kept = continuing and previous.get("finished") is not None and store.labelled_as(
+        out / SAMPLES, store.SAMPLES_METADATA, study.digest)  # fmt: skip
     if study.series_indices and samples_kept:
         say(f"time series of trajectories {study.series_indices}: reusing {out / SAMPLES}")
     elif study.series_indices:
         say(f"time series of trajectories {study.series_indices} of each cell, every "
             f"{study.sample_every} steps")  # fmt: skip
-        store.write_parquet(_samples(study, prepared), out / SAMPLES)
+        store.write_parquet(_samples(study, prepared), out / SAMPLES, {"digest": study.digest},
+                            key=store.SAMPLES_METADATA)  # fmt: skip
     seconds = time.perf_counter() - started
     manifest.update(
         finished=_now(), seconds=seconds, chunks_run=finished, chunks_reused=reused,

@@ -6,6 +6,7 @@ Layout of a store (a folder; ``fomc run`` defaults to ``runs/<study name>/``)::
     chunks/cellCCCC_trajTTTTTTTT.parquet    one per chunk of the plan
     trajectories.parquet                    every chunk, gathered (labelled "fomc_table")
     samples.parquet                         decimated time series for the report's figures
+                                            (labelled "fomc_samples")
     report.md, report.html, *.csv, figures/ the report (the files are listed in the manifest)
     .fomc.lock                              held (flock) by the one command writing the store
 
@@ -51,6 +52,7 @@ CHUNKS = "chunks"
 FIGURES = "figures"  # the report's figures
 CHUNK_METADATA = b"fomc_chunk"
 TABLE_METADATA = b"fomc_table"
+SAMPLES_METADATA = b"fomc_samples"
 REPORT_FILES = "report_files"  # manifest key: the report's files, relative to the store
 LOCK = ".fomc.lock"  # held (flock) by the one fomc command writing the store; removed after
 
@@ -176,6 +178,16 @@ def read_table(store: str | Path, name: str = TABLE):
 def _first_line(error: BaseException) -> str:
     text = str(error).strip().splitlines()
     return short_path(text[0], 160) if text else "no message"
+
+
+def labelled_as(path: Path, key: bytes, digest: str) -> bool:
+    """Whether ``path`` is a parquet file that reads back whole and is labelled (under ``key``)
+    as written for the study with ``digest``: only such a file is reused as it is."""
+    if not path.is_file():
+        return False
+    frame, label = _read_labelled(path, key)
+    return not isinstance(frame, str) and isinstance(label, dict) and label.get(
+        "digest") == digest  # fmt: skip
 
 
 def readable_parquet(path: Path) -> bool:

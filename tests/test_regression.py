@@ -29,7 +29,7 @@ def test_a_moved_metric_fails_and_says_which(tmp_path, capsys):
     moved.write_text(json.dumps(golden))
     assert regress(STUDY, moved, update=False) == 1
     out = capsys.readouterr().out
-    assert "2 summary metric(s) moved" in out
+    assert "2 difference(s) from" in out
     assert f"cell {row['cell']} {row['controller']} steady_state_error_q50" in out
     assert f"cell {row['cell']} {row['controller']} converged" in out
 
@@ -58,3 +58,16 @@ def test_tolerances_are_those_documented():
     assert compare(golden, nudged, dt) == []
     nudged[0]["control_rms_median"] *= 1 + 1e-5
     assert len(compare(golden, nudged, dt)) == 1
+
+
+def test_a_golden_file_lacking_a_metric_fails_instead_of_skipping_it(tmp_path, capsys):
+    """A metric the run has and the golden row lacks was never compared: the committed golden
+    lacked 16 per row (periodicity-time quantiles, the steady-window maxima) and passed."""
+    golden = json.loads(GOLDEN.read_text())
+    del golden["rows"][2]["steady_state_error_max_q50"]
+    partial = tmp_path / "golden.json"
+    partial.write_text(json.dumps(golden))
+    assert regress(STUDY, partial, update=False) == 1
+    out = capsys.readouterr().out
+    assert "cell 1 adaptive: 1 metric(s) not in the golden file, unchecked " in out
+    assert "steady_state_error_max_q50" in out

@@ -119,6 +119,14 @@ def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
                 differences.append(
                     f"{where} {column}: golden {want:.10g}, now {have:.10g} (should agree {limit})"
                 )
+        # a golden row without a metric this run has would pass it unchecked, forever
+        unchecked = sorted(set(got) - set(expected) - {"cell", "controller"})
+        if unchecked:
+            differences.append(
+                f"{where}: {len(unchecked)} metric(s) not in the golden file, unchecked "
+                f"({', '.join(unchecked[:4])}{' ...' if len(unchecked) > 4 else ''}; rewrite it "
+                "on purpose with --update)"
+            )
     extra = set(keyed) - {(r["cell"], r["controller"]) for r in golden["rows"]}
     differences += [f"cell {c} {name}: new in this run" for c, name in sorted(extra)]
     return differences
@@ -199,7 +207,7 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
     if not differences:
         say(f"same: {len(rows)} rows of summary metrics agree with {golden_path}")
         return 0
-    say(f"{len(differences)} summary metric(s) moved against {golden_path}:")
+    say(f"{len(differences)} difference(s) from {golden_path} (a metric moved, or is unchecked):")
     for line in differences:
         say(f"  {line}")
     return 1

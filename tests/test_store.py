@@ -313,6 +313,17 @@ def _damage(store: Path, how: str) -> None:
     elif how == "truncated table":
         path = store / TABLE
         path.write_bytes(path.read_bytes()[:500])
+    # readable parquet files that are not what fomc wrote: a KeyError or IndexError in the report
+    elif how == "foreign table":
+        pd.DataFrame({"a": [1.0]}).to_parquet(store / TABLE)
+    elif how == "empty table":
+        pd.read_parquet(store / TABLE).iloc[:0].to_parquet(store / TABLE)
+    elif how == "a text column in the table":
+        pd.read_parquet(store / TABLE).assign(convergence_time="x").to_parquet(store / TABLE)
+    elif how == "corrupted samples":
+        (store / "samples.parquet").write_bytes(b"PAR1 and nothing else")
+    elif how == "foreign samples":
+        pd.DataFrame({"a": [1.0]}).to_parquet(store / "samples.parquet")
 
 
 @pytest.mark.parametrize("command, damage", [
@@ -323,6 +334,11 @@ def _damage(store: Path, how: str) -> None:
     ("report", "manifest without its cells"),
     ("simulate", "manifest without its cells"),
     ("report", "truncated table"),
+    ("report", "foreign table"),
+    ("report", "empty table"),
+    ("report", "a text column in the table"),
+    ("report", "corrupted samples"),
+    ("report", "foreign samples"),
     ("simulate", "truncated manifest"),
     ("simulate", "missing manifest"),
     ("regress", "truncated manifest"),
@@ -547,3 +563,172 @@ def test_validate_report_and_a_refused_regress_start_no_taichi(reference, study_
     codes, no_runtime = json.loads(ran.stdout.strip().splitlines()[-1])
     assert codes == [0, 0, 2], ran.stderr
     assert no_runtime, "Taichi was started"
+
+
+# -- 9. found by trying it as a new user -------------------------------------------------------
+
+_HOLD_LOCK = (
+    "import fcntl, os, sys, time; "
+    "descriptor = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT); "
+    "fcntl.flock(descriptor, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)"
+)
+
+
+def test_a_second_run_into_a_store_being_written_is_refused_with_one_line(store, study_file,
+                                                                          capsys):  # fmt: skip
+    """Two runs into one --out at once: the second used to remove the first one's temporary
+    chunk files (the first then failed: '.cell0000_traj00000010.parquet.29732.tmp: No such file
+    or directory'). Now the one writing holds ``.fomc.lock`` and the other stops at once."""
+    manifest_before = (store / "manifest.json").read_bytes()
+    holder = subprocess.Popen([sys.executable, "-c", _HOLD_LOCK, str(store / ".fomc.lock")],
+                              stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["run", str(study_file), "--out", str(store), "--quiet"]) == 2
+        line = _one_error_line(capsys)
+        assert str(store) in line and "another fomc command is writing this store" in line
+        assert main(["report", str(store)]) == 2
+        assert "another fomc command" in _one_error_line(capsys)
+        with pytest.raises(FomcInputError, match="another fomc command"):
+            run_study(study_from_mapping(SMALL), store)
+        assert (store / "manifest.json").read_bytes() == manifest_before  # nothing touched
+    finally:
+        holder.kill()
+        holder.wait()
+    # the holder is gone (killed): its lock went with it, and the next run goes ahead
+    summary = run_study(study_from_mapping(SMALL), store)
+    assert summary.chunks_reused == 3 and not (store / ".fomc.lock").exists()
+
+
+def test_the_store_lock_is_reentrant_and_leaves_no_trace(tmp_path):
+    from fomc.study.store import LOCK, exclusive
+
+    out = tmp_path / "new"
+    with exclusive(out):
+        assert (out / LOCK).is_file()
+        with exclusive(out):  # the CLI holds it around run_study, which takes it again
+            pass
+        assert (out / LOCK).is_file()
+    assert not out.exists()  # created for the lock, nothing written: removed again
+    kept = tmp_path / "kept"
+    with exclusive(kept):
+        (kept / "manifest.json").write_text("{}")
+    assert sorted(p.name for p in kept.iterdir()) == ["manifest.json"]
+
+
+def test_a_broken_chunk_of_a_finished_store_is_named_and_recomputed(store, reference):
+    """A finished store whose table is whole used to reuse the table and say nothing about a
+    truncated chunk file beside it ('0 chunks run, 3 reused'): the chunk stayed broken."""
+    name = plan(study_from_mapping(SMALL))[1].file_name
+    chunk = store / "chunks" / name
+    chunk.write_bytes(chunk.read_bytes()[:100])
+    said = []
+    summary = run_study(study_from_mapping(SMALL), store, resume=True, say=said.append)
+    assert summary.chunks_run == 1 and summary.chunks_reused == 2
+    assert "not a readable parquet file" in _lines(said, name)[0]
+    reread = pd.read_parquet(chunk)
+    assert len(reread) == 1
+    pd.testing.assert_frame_equal(pd.read_parquet(store / TABLE), reference[1], check_exact=True)
+
+
+def test_a_full_disk_in_a_parquet_write_names_the_file(tmp_path, monkeypatch, capsys):
+    """pyarrow's OSError of a full disk names no file ('fomc: error: Error writing bytes to file.
+    Detail: [errno 28] No space left on device'): the line now names the file."""
+    import pyarrow.parquet as pq
+
+    from fomc.study.store import write_parquet
+
+    def full_disk(table, where, **options):
+        Path(where).write_bytes(b"PAR1 half")
+        raise OSError("Error writing bytes to file. Detail: [errno 28] No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", full_disk)
+    target = tmp_path / "chunk.parquet"
+    with pytest.raises(OSError) as raised:
+        write_parquet(pd.DataFrame({"a": [1.0]}), target)
+    assert raised.value.filename == str(target) and "No space left" in raised.value.strerror
+    assert list(tmp_path.iterdir()) == []  # neither the file nor its temporary
+
+
+def test_a_golden_path_that_cannot_be_a_file_is_refused_before_the_run(tmp_path, study_file,
+                                                                       capsys):  # fmt: skip
+    """``fomc regress STUDY FOLDER`` used to run the study, then say 'FOLDER: Is a directory';
+    a golden path below a file said 'File exists'."""
+    assert main(["regress", str(study_file), str(tmp_path)]) == 2
+    assert "a folder, not a golden file" in _one_error_line(capsys)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    assert main(["regress", str(study_file), str(blocker / "golden.json"), "--update"]) == 2
+    assert f"below {blocker}, which is a file" in _one_error_line(capsys)
+
+
+def test_report_worst_below_zero_is_an_error(reference, capsys):
+    assert main(["report", str(reference[0]), "--worst", "-3"]) == 2
+    assert _one_error_line(capsys).startswith("fomc: error: --worst: got -3")
+
+
+def test_a_report_deletes_no_figure_of_the_user_s_that_matches_its_names(store, capsys):
+    """The report removed every ``figures/paired_*.png`` (its names) before drawing, a user's
+    file of that name in a fomc store too; now only the files the manifest lists as fomc's."""
+    assert main(["report", str(store)]) == 0
+    mine = store / "figures" / "paired_mine_vs_theirs.png"
+    mine.write_bytes(b"the user's figure")
+    assert main(["report", str(store)]) == 0
+    assert mine.read_bytes() == b"the user's figure"
+    listed = json.loads((store / "manifest.json").read_text())["report_files"]
+    assert "figures/paired_mine_vs_theirs.png" not in listed
+
+
+def test_a_plant_without_a_upo_for_a_linear_controller_is_one_line_naming_it(tmp_path,
+                                                                             monkeypatch):
+    """The line read "controllers.linear: got 'no unstable period-T orbit found in cell 0';
+    allowed: a plant with a UPO": it now says what the controller needs, where the search ran
+    and what to change; nothing is written."""
+    from types import SimpleNamespace
+
+    import fomc.orbits
+
+    monkeypatch.setattr(fomc.orbits, "find_orbits", lambda *_, **__: SimpleNamespace(
+        target=None, target_index=None, orbits=[]))  # fmt: skip
+    out = tmp_path / "out"
+    with pytest.raises(FomcInputError) as raised:
+        run_study(study_from_mapping(SMALL), out)
+    assert raised.value.field == "controllers.linear"
+    assert "kind = 'linear' (it tracks the UPO)" in str(raised.value)
+    assert "the orbit search of duffing at alpha = " in str(raised.value)
+    assert "found none in cell 0" in str(raised.value) and not out.exists()
+
+
+def test_force_on_a_store_from_before_the_marker_removes_its_report_too(store, capsys):
+    """The committed reports were written before the manifest listed the report's files:
+    scripts/rebuild_reports.sh (--force) left their old figures (paired_steady_state_error.png)
+    beside the new report. Format 0: the report's files by their names are fomc's."""
+    assert main(["report", str(store)]) == 0
+    old_figure = store / "figures" / "paired_steady_state_error.png"
+    old_figure.write_bytes(b"a figure of an older fomc")
+    mine = store / "figures" / "my_plot.png"
+    mine.write_bytes(b"the user's")
+
+    def to_format_0(manifest):
+        del manifest["fomc_store"], manifest["report_files"]
+
+    _edit_manifest(store, to_format_0)
+    said = []
+    run_study(study_from_mapping(SMALL), store, force=True, say=said.append)
+    assert not old_figure.exists() and not (store / "report.md").exists()
+    assert not (store / "summary.csv").exists()
+    assert mine.read_bytes() == b"the user's"
+
+
+def test_a_rerun_replaces_sample_series_that_are_not_this_study_s(tmp_path, study_file, capsys):
+    """A finished store's samples.parquet was reused whenever it read as parquet: a foreign one
+    stayed, and every report of the store failed on it. Now only series labelled with the
+    study's digest are reused."""
+    out = tmp_path / "out"
+    assert main(["run", str(study_file), "--out", str(out), "--quiet", "--no-report"]) == 0
+    written = pd.read_parquet(out / "samples.parquet")
+    pd.DataFrame({"a": [1.0]}).to_parquet(out / "samples.parquet")
+    assert main(["run", str(study_file), "--out", str(out), "--quiet"]) == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(out / "samples.parquet"), written,
+                                  check_exact=True)  # fmt: skip
+    assert (out / "report.md").is_file()

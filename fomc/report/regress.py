@@ -24,6 +24,7 @@ one) or that does not read back as one is a one-line error, exit status 2, befor
 
 import json
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -98,9 +99,33 @@ def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
                 differences.append(
                     f"{where} {column}: golden {want:.10g}, now {have:.10g} (should agree {limit})"
                 )
+        # a golden row without a metric this run has would pass it unchecked, forever
+        unchecked = sorted(set(got) - set(expected) - {"cell", "controller"})
+        if unchecked:
+            differences.append(
+                f"{where}: {len(unchecked)} metric(s) not in the golden file, unchecked "
+                f"({', '.join(unchecked[:4])}{' ...' if len(unchecked) > 4 else ''}; rewrite it "
+                "on purpose with --update)"
+            )
     extra = set(keyed) - {(r["cell"], r["controller"]) for r in golden["rows"]}
     differences += [f"cell {c} {name}: new in this run" for c, name in sorted(extra)]
     return differences
+
+
+def check_golden_target(path: Path, update: bool) -> None:
+    """Refuse, before anything runs, a golden path that is a folder or below a file, and with
+    ``update`` one in a folder fomc may not write to (one line naming the path)."""
+    path = Path(path)
+    remedy = "a file path for the golden JSON"
+    if path.is_dir():
+        raise StoreError(path, "a folder, not a golden file", remedy)
+    for parent in reversed(path.parents):
+        if parent.exists() and not parent.is_dir():
+            raise StoreError(path, f"below {parent}, which is a file", remedy)
+    existing = next(p for p in path.parents if p.exists())
+    if update and not os.access(existing, os.W_OK | os.X_OK):
+        raise StoreError(existing, "fomc may not write here (permission denied)",
+                         "a folder you can write to for the golden file")  # fmt: skip
 
 
 def read_golden(path: Path) -> dict:
@@ -138,6 +163,7 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
     from fomc.study.run import run_study
 
     study = load_study(study_path)
+    check_golden_target(golden_path, update)
     golden = None if update else read_golden(golden_path)
     ensure_runtime(arch)
     with tempfile.TemporaryDirectory() as scratch:
@@ -161,7 +187,7 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
     if not differences:
         say(f"same: {len(rows)} rows of summary metrics agree with {golden_path}")
         return 0
-    say(f"{len(differences)} summary metric(s) moved against {golden_path}:")
+    say(f"{len(differences)} difference(s) from {golden_path} (a metric moved, or is unchecked):")
     for line in differences:
         say(f"  {line}")
     return 1

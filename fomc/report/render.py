@@ -31,11 +31,16 @@ import numpy as np
 import pandas as pd
 
 from fomc.report import aggregate, figures
+from fomc.study.store import (
+    FIGURE_PATTERNS,
+    SAMPLES,
+    TABLE,
+    StoreError,
+    read_table,
+    write_file,
+    write_text,
+)
 
-# the names build() gives its figures; only files matching these are removed as stale
-FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
-                   "steady_state_error_ecdf.png", "steady_state_error_max_ecdf.png",
-                   "paired_*.png", "robustness_*.png", "samples_cell*.png")  # fmt: skip
 NO_POSITIVE_ERROR = ("no run has a finite error above 0 (every run stopped, or its error is "
                      "exactly 0), so there is nothing to put on a log axis")
 MAX_SERIES_CELLS = 6  # example time series: every cell up to this many, else a spread selection
@@ -289,11 +294,64 @@ def _stopped_table(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str]) 
     return pd.DataFrame(rows)
 
 
-def _remove_stale_figures(figures_dir: Path) -> None:
-    """Remove the PNG files a previous build wrote (its own names only), before drawing anew."""
+#: What a report reads of the table and of the sample series: (column, kind), kind "integer",
+#: "number" (a bool counts) or "text".
+TABLE_COLUMNS = (("cell", "integer"), ("trajectory", "integer"), ("controller", "text"),
+                 ("status", "text"), ("converged", "number"), ("convergence_time", "number"),
+                 ("periodicity_time", "number"), ("steady_state_error", "number"),
+                 ("periodicity_error", "number"), ("control_rms", "number"),
+                 ("control_peak", "number"), ("control_steady_rms", "number"),
+                 ("k_hat_final", "number"), ("state_peak", "number"))  # fmt: skip
+SAMPLE_COLUMNS = (("cell", "integer"), ("trajectory", "integer"), ("controller", "text"),
+                  ("t", "number"), ("x1", "number"), ("u", "number"))  # fmt: skip
+
+
+def _checked(store: Path, name: str, columns, rows_needed: bool = False) -> pd.DataFrame:
+    """``store/name`` read (a corrupted file is a StoreError) and checked to hold ``columns`` of
+    their kinds: a table fomc did not write (or one edited by hand) is one line naming the file
+    and what it lacks, not a KeyError from deep in the report."""
+    frame = read_table(store, name)
+    kinds = {"integer": pd.api.types.is_integer_dtype, "number": lambda c: (
+        pd.api.types.is_numeric_dtype(c) or pd.api.types.is_bool_dtype(c)),
+        "text": lambda c: pd.api.types.is_object_dtype(c) or pd.api.types.is_string_dtype(c)}
+    missing = [column for column, _ in columns if column not in frame.columns]
+    wrong = [f"{column} ({kind})" for column, kind in columns
+             if column in frame.columns and not kinds[kind](frame[column])]  # fmt: skip
+    remedy = ("remove it and rerun the study into this folder with --resume" if name == SAMPLES
+              else "rerun the study into this folder with --resume: the table is rebuilt from "
+              "its chunks")  # fmt: skip
+    if missing:
+        raise StoreError(store / name, f"not a table of a fomc study: no column "
+                         f"{', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}", remedy)
+    if wrong:
+        raise StoreError(store / name, f"columns of the wrong kind: {', '.join(wrong[:5])}",
+                         remedy)  # fmt: skip
+    if rows_needed and not len(frame):
+        raise StoreError(store / name, "no rows: a study has at least one trajectory", remedy)
+    return frame
+
+
+def _span(low: float, high: float, spec: str) -> str:
+    """"24.5 to 31.0", or "24.5" where both read the same."""
+    low_text, high_text = format(low, spec), format(high, spec)
+    return low_text if low_text == high_text else f"{low_text} to {high_text}"
+
+
+def _remove_stale_figures(figures_dir: Path, drawn: list[Path], manifest: dict) -> None:
+    """Remove the PNG files a previous build wrote (its own names only) that this build did not
+    draw again: after drawing, so that a build that fails half-way keeps the previous figures.
+    In a fomc store (its manifest has the marker) only the files its manifest lists as the
+    report's are removed: a user's ``figures/paired_mine.png`` is not fomc's to delete."""
+    from fomc.study.store import MARKER, REPORT_FILES, listed
+
+    keep = {Path(path).resolve() for path in drawn}
+    ours = None
+    if manifest.get(MARKER) is not None:
+        ours = {(figures_dir.parent / name).resolve() for name in listed(manifest, REPORT_FILES)}
     for pattern in FIGURE_PATTERNS:
         for path in figures_dir.glob(pattern):
-            if path.is_file():
+            resolved = path.resolve()
+            if path.is_file() and resolved not in keep and (ours is None or resolved in ours):
                 path.unlink()
 
 
@@ -387,9 +445,8 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     store = Path(store)
     manifest = json.loads((store / "manifest.json").read_text())
     manifest = manifest if isinstance(manifest, dict) else {}
-    table = pd.read_parquet(store / "trajectories.parquet")
-    samples = pd.read_parquet(store / "samples.parquet") if (store / "samples.parquet").exists() \
-        else None  # fmt: skip
+    table = _checked(store, TABLE, TABLE_COLUMNS, rows_needed=True)
+    samples = _checked(store, SAMPLES, SAMPLE_COLUMNS) if (store / SAMPLES).exists() else None
     try:
         seed = int(manifest.get("seed", 0))
     except (TypeError, ValueError):
@@ -409,11 +466,10 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
 
     figures_dir = store / "figures"
     figures_dir.mkdir(exist_ok=True)
-    _remove_stale_figures(figures_dir)
     written = []
     for name, frame in (("summary", summary), ("paired", paired),
                         ("worst_cases", aggregate.never_as_infinity(worst))):  # fmt: skip
-        frame.to_csv(store / f"{name}.csv", index=False)
+        write_file(store / f"{name}.csv", lambda path, f=frame: f.to_csv(path, index=False))
         written.append(store / f"{name}.csv")
 
     blocks = [_Block("h1", f"Study {study}"), _Block("h2", "What was run")]
@@ -430,8 +486,9 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         blocks.append(_Block("p", (
             f"{len(stopped)} of {len(table)} runs stopped before the horizon: "
             f"{_stop_text(table, words=True)}. They are counted in every share above as not "
-            "converged, their times as never, and they have no steady-state error (n/a), so the "
-            "error figures show the other runs.")))
+            "converged, their times as never, and they have no steady-state error (n/a; "
+            "+infinity in the error quantiles), so the error figures show "
+            + ("the other runs." if len(stopped) < len(table) else "no run."))))
         blocks.append(_Block("table", table=_stopped_table(summary, table, axes)))
     else:
         blocks.append(_Block("p", f"None: all {len(table)} runs reached the horizon."))
@@ -447,11 +504,11 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     half = summary["success_half_width"]
     blocks.append(_Block("h2", "Is the study big enough?"))
     blocks.append(_Block("p", (
-        f"The success intervals above are {100 * half.min():.1f} to {100 * half.max():.1f} "
+        f"The success intervals above are {_span(100 * half.min(), 100 * half.max(), '.1f')} "
         f"percentage points wide on each side. Any success probability to within +-2 points at "
         f"95 % needs {int(summary['needed_for_2pct_any_p'].iloc[0])} scenarios per cell "
         f"(Hoeffding); at the observed probabilities, "
-        f"{int(summary['needed_for_2pct'].min())} to {int(summary['needed_for_2pct'].max())} "
+        f"{_span(summary['needed_for_2pct'].min(), summary['needed_for_2pct'].max(), '.0f')} "
         f"(the Wilson interval's half-width at the observed share). This study has "
         f"{n_per_cell} per cell."
     )))  # fmt: skip
@@ -605,10 +662,12 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     else:
         blocks.append(_Block("p", "None listed (0 per controller asked for)."))
 
-    (store / "report.md").write_text(_markdown(blocks, store))
-    (store / "report.html").write_text(_html(blocks, study))
+    # atomically: a full disk or a kill mid-write leaves the previous report, not half of one
+    write_text(store / "report.md", _markdown(blocks, store))
+    write_text(store / "report.html", _html(blocks, study))
     written += [store / "report.md", store / "report.html"]
     written += [block.path for block in blocks if block.kind == "figure"]
+    _remove_stale_figures(figures_dir, written, manifest)
     return written
 
 

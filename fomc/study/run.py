@@ -112,9 +112,13 @@ def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True
     target = search.target if search.target_index is not None else None
     for name, settings in cell.controllers.items():
         if settings.needs_orbit and target is None:
+            where = ", ".join(f"{path} = {value!r}" for path, value in cell.coordinates.items())
             raise FomcInputError(
-                f"controllers.{name}", "no unstable period-T orbit found in cell "
-                f"{cell.index}", "a plant with a UPO to target (see fomc upo)",
+                f"controllers.{name}", f"kind = {settings.name!r} (it tracks the UPO)",
+                f"a controller that needs no orbit, or a plant with an unstable period-T orbit: "
+                f"the orbit search of {plant.name} at alpha = {cell.alpha:g}, T = "
+                f"{cell.period:.6g} s found none in cell {cell.index}"
+                + (f" ({where})" if where else "") + " (see fomc upo)",
             )  # fmt: skip
     orbit = {"found": len(search.orbits), "target_index": search.target_index}
     if target is not None:
@@ -323,11 +327,23 @@ def run_study(
 
     ``cluster``: None (in this process), or a :class:`fomc.study.dask_cluster.Cluster` whose
     workers compute the chunks; this process writes them, so the store is the same.
-    ``use_cache``: False recomputes every cell's orbit search instead of reading the cache."""
+    ``use_cache``: False recomputes every cell's orbit search instead of reading the cache.
+
+    The store is locked (:func:`fomc.study.store.exclusive`) for the whole run: a second run into
+    the same folder at the same time is refused with one line."""
+    out = Path(out)
+    store.open_for_writing(out)  # a path fomc may not write is refused before a folder is made
+    with store.exclusive(out):
+        return _run_locked(study, out, resume=resume, force=force, progress=progress, say=say,
+                           command=command, cluster=cluster, use_cache=use_cache)  # fmt: skip
+
+
+def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress, say,
+                command: str, cluster, use_cache: bool) -> RunSummary:  # fmt: skip
+    """:func:`run_study` once the store's lock is held."""
     from fomc.engine.runtime import ensure_runtime
 
     started = time.perf_counter()
-    out = Path(out)
     chunks_dir = out / store.CHUNKS
     manifest_path = out / MANIFEST
     # 1. everything that can refuse or fail, before anything is written
@@ -391,8 +407,9 @@ def run_study(
     done, table = set(), None
     if continuing:
         done, rejected = _reusable_chunks(study, chunk_plan, chunks_dir)
-        if len(done) < len(chunk_plan) and previous.get("finished") is not None:
-            # the chunk files are gone (they are not committed) but the finished table is here
+        if len(done) < len(chunk_plan) and not rejected and previous.get("finished") is not None:
+            # the chunk files are gone (they are not committed) but the finished table is here;
+            # a chunk file that is there but broken is named and recomputed, not hidden by it
             table = store.complete_table(
                 out / TABLE, study.digest, study.trajectories, [c.index for c in study.cells],
                 list(study.cells[0].controllers),
@@ -446,14 +463,15 @@ def run_study(
         label = {"digest": study.digest, "rows": len(table)}
         store.write_parquet(table, out / TABLE, label, key=store.TABLE_METADATA)
     # a finished run of the same study left its sample series: they are the same, keep them
-    samples_kept = continuing and previous.get("finished") is not None and (
-        out / SAMPLES).is_file() and store.readable_parquet(out / SAMPLES)  # fmt: skip
+    samples_kept = continuing and previous.get("finished") is not None and store.labelled_as(
+        out / SAMPLES, store.SAMPLES_METADATA, study.digest)  # fmt: skip
     if study.series_indices and samples_kept:
         say(f"time series of trajectories {study.series_indices}: reusing {out / SAMPLES}")
     elif study.series_indices:
         say(f"time series of trajectories {study.series_indices} of each cell, every "
             f"{study.sample_every} steps")  # fmt: skip
-        store.write_parquet(_samples(study, prepared), out / SAMPLES)
+        store.write_parquet(_samples(study, prepared), out / SAMPLES, {"digest": study.digest},
+                            key=store.SAMPLES_METADATA)  # fmt: skip
     seconds = time.perf_counter() - started
     manifest.update(
         finished=_now(), seconds=seconds, chunks_run=finished, chunks_reused=reused,

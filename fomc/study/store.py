@@ -6,7 +6,13 @@ Layout of a store (a folder; ``fomc run`` defaults to ``runs/<study name>/``)::
     chunks/cellCCCC_trajTTTTTTTT.parquet    one per chunk of the plan
     trajectories.parquet                    every chunk, gathered (labelled "fomc_table")
     samples.parquet                         decimated time series for the report's figures
+                                            (labelled "fomc_samples")
     report.md, report.html, *.csv, figures/ the report (the files are listed in the manifest)
+    .fomc.lock                              held (flock) by the one command writing the store
+
+Concurrency: ``fomc run`` and ``fomc report`` hold the store's lock while they write it; a second
+one started meanwhile stops with one line (:func:`exclusive`). The lock dies with its process,
+so a killed run blocks nothing (its lock file is reused and removed by the next run).
 
 Ownership: fomc writes only into a folder that is missing, empty, or a store of its own (a
 ``manifest.json`` carrying the ``fomc_store`` marker; a manifest written before the marker existed,
@@ -30,7 +36,8 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from fomc.errors import FomcInputError
@@ -42,9 +49,20 @@ MANIFEST = "manifest.json"
 TABLE = "trajectories.parquet"
 SAMPLES = "samples.parquet"
 CHUNKS = "chunks"
+FIGURES = "figures"  # the report's figures
 CHUNK_METADATA = b"fomc_chunk"
 TABLE_METADATA = b"fomc_table"
+SAMPLES_METADATA = b"fomc_samples"
 REPORT_FILES = "report_files"  # manifest key: the report's files, relative to the store
+LOCK = ".fomc.lock"  # held (flock) by the one fomc command writing the store; removed after
+
+#: The names the report gives its figures (in ``figures/``): only files matching these are ever
+#: removed as stale, and in a store of format 0 (whose manifest lists no report files) they and
+#: the report's own names are the report's files.
+FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
+                   "steady_state_error_ecdf.png", "steady_state_error_max_ecdf.png",
+                   "paired_*.png", "robustness_*.png", "samples_cell*.png")  # fmt: skip
+REPORT_NAMES = ("report.md", "report.html", "summary.csv", "paired.csv", "worst_cases.csv")
 
 _TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
 _LEGACY_KEYS = {"study", "digest", "chunks", "cells", "source"}
@@ -80,7 +98,24 @@ def write_parquet(
         table = table.replace_schema_metadata(
             {**(table.schema.metadata or {}), key: json.dumps(metadata).encode()}
         )
-    return write_atomic(path, lambda temporary: pq.write_table(table, temporary))
+    return write_file(path, lambda temporary: pq.write_table(table, temporary))
+
+
+def write_file(path: str | Path, write) -> Path:
+    """``write(temporary)`` then rename onto ``path`` (:func:`fomc.json_output.write_atomic`: on a
+    failure the temporary is removed and ``path`` keeps what it held), with the path named in
+    the error: pyarrow's and matplotlib's ``OSError`` of a full disk names no file."""
+    try:
+        return write_atomic(path, write)
+    except OSError as error:
+        if error.filename is not None:
+            raise
+        raise OSError(error.errno, error.strerror or _first_line(error), str(path)) from error
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """``text`` (UTF-8) into ``path`` atomically, the path named in an error (write_file)."""
+    return write_file(path, lambda temporary: Path(temporary).write_text(text, encoding="utf-8"))
 
 
 # -- reading -----------------------------------------------------------------------------------
@@ -145,6 +180,16 @@ def _first_line(error: BaseException) -> str:
     return short_path(text[0], 160) if text else "no message"
 
 
+def labelled_as(path: Path, key: bytes, digest: str) -> bool:
+    """Whether ``path`` is a parquet file that reads back whole and is labelled (under ``key``)
+    as written for the study with ``digest``: only such a file is reused as it is."""
+    if not path.is_file():
+        return False
+    frame, label = _read_labelled(path, key)
+    return not isinstance(frame, str) and isinstance(label, dict) and label.get(
+        "digest") == digest  # fmt: skip
+
+
 def readable_parquet(path: Path) -> bool:
     """Whether ``path`` is a parquet file that reads back whole."""
     import pyarrow.parquet as pq
@@ -182,7 +227,7 @@ def _holds_nothing(folder: Path) -> bool:
     """Nothing but fomc's own temporaries and empty ``chunks/`` (what a run that failed before its
     manifest was written can leave)."""
     for entry in folder.iterdir():
-        if _is_temporary(entry):
+        if _is_temporary(entry) or (entry.name == LOCK and entry.is_file()):
             continue
         if entry.name == CHUNKS and entry.is_dir() and _holds_nothing(entry):
             continue
@@ -232,11 +277,69 @@ def open_for_writing(out: str | Path) -> dict | None:
     return manifest
 
 
+_HELD: dict[str, int] = {}  # the stores this process holds the lock of, and how often
+
+
+@contextmanager
+def exclusive(out: str | Path) -> Iterator[None]:
+    """Hold the store's lock (``out/.fomc.lock``, an advisory ``flock``) while writing to it: a
+    second fomc command writing the same store at the same time is refused with one line instead
+    of removing the first one's temporary files and overwriting its manifest. The lock dies with
+    its process (a killed run leaves a file that locks nothing); it is re-entrant within one
+    process. Creates ``out`` (and removes it again if it is still empty at the end)."""
+    out = Path(out)
+    key = os.path.realpath(out)
+    if key in _HELD:
+        _HELD[key] += 1
+        try:
+            yield
+        finally:
+            _HELD[key] -= 1
+        return
+    try:
+        import fcntl
+    except ImportError:  # not a POSIX system: no lock (nothing else changes)
+        yield
+        return
+    created = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / LOCK
+    while True:
+        descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(descriptor)
+            raise StoreError(
+                out,
+                f"another fomc command is writing this store now (it holds {LOCK})",
+                "wait for it to end, or use another --out",
+            ) from None
+        try:  # the holder before us may have removed the file we opened: lock the new one
+            if os.stat(path).st_ino == os.fstat(descriptor).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(descriptor)
+    _HELD[key] = 1
+    try:
+        yield
+    finally:
+        del _HELD[key]
+        path.unlink(missing_ok=True)  # while still locked: a waiter re-checks the inode
+        os.close(descriptor)
+        if created:
+            try:
+                out.rmdir()  # only if nothing was written
+            except OSError:
+                pass
+
+
 def remove_stale_temporaries(out: Path) -> list[Path]:
-    """Remove the temporary files (``.NAME.PID.tmp``) an interrupted write left in the store and
-    its ``chunks/``; return them."""
+    """Remove the temporary files (``.NAME.PID.tmp``) an interrupted write left in the store, its
+    ``chunks/`` and ``figures/``; return them."""
     removed = []
-    for folder in (out, out / CHUNKS):
+    for folder in (out, out / CHUNKS, out / FIGURES):
         if folder.is_dir():
             for entry in sorted(folder.iterdir()):
                 if _is_temporary(entry):
@@ -261,10 +364,15 @@ def _inside(out: Path, relative: str) -> Path | None:
 
 def files_written(out: Path, manifest: dict) -> list[Path]:
     """The files a store's manifest says fomc wrote (the planned chunks, the table, the samples,
-    the listed report files), those that exist."""
+    the listed report files; in a format-0 store the report's files by their names), those that
+    exist."""
     names = [f"{CHUNKS}/{name}" for name in listed(manifest, "chunks") if "/" not in name]
     names += [TABLE, SAMPLES]
     names += listed(manifest, REPORT_FILES)
+    if store_format(manifest) == 0:  # written before the report's files were listed: its names
+        names += list(REPORT_NAMES)
+        names += [f"{FIGURES}/{path.name}" for pattern in FIGURE_PATTERNS
+                  for path in sorted((out / FIGURES).glob(pattern))]  # fmt: skip
     paths = [_inside(out, name) for name in names]
     return [path for path in dict.fromkeys(paths) if path is not None and path.is_file()]
 

@@ -39,7 +39,8 @@ def test_periodic_but_not_converged_is_explained_by_the_maximum(tmp_path):
     assert "not within the tolerance of the UPO" not in text  # the old self-contradiction
     sentence = text[text.index("linear converged to the UPO in 0.0 % of 20 scenarios"):]
     sentence = sentence[:sentence.index("\n")]
-    assert "20 of its runs (100.0 %) became T-periodic (median 3 s) without converging" in sentence
+    assert ("20 of its runs (100.0 %) became T-periodic without converging (median time 3 s "
+            "among these)") in sentence
     found = re.search(r"maximum distance to the UPO over the steady window is not below the "
                       r"tolerance 0\.05 \(median ([0-9.e+-]+); their RMS error, median "
                       r"([0-9.e+-]+), averages", sentence)  # fmt: skip

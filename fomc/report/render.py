@@ -177,8 +177,10 @@ def _cell_sentences(summary: pd.DataFrame, table: pd.DataFrame, axes: list[str],
             if count and count >= 0.1 * n:
                 rms = _number(aggregate.median(runs.loc[periodic_only, "steady_state_error"]))
                 when = _seconds(aggregate.median(runs.loc[periodic_only, "periodicity_time"]))
+                # the headline's periodicity median is over every run (never = +inf): say whose
+                # median this one is, or the two numbers read as a contradiction
                 text += (f"; {count} of its runs ({_share(count / n)}) became T-periodic "
-                         f"(median {when}) without converging")  # fmt: skip
+                         f"without converging (median time {when} among these)")  # fmt: skip
                 if has_max:
                     largest = runs.loc[periodic_only, "steady_state_error_max"]
                     text += (f": periodic, but their maximum distance to the UPO over the steady "

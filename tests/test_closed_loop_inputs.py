@@ -57,7 +57,7 @@ def test_unknown_names():
     ("argv", "message"),
     [
         (["simulate", "--system", "lorenz"], "system: got 'lorenz'"),
-        (["simulate", "--controllers", "adaptive,smc"], "controller: got 'smc'"),
+        (["simulate", "--controllers", "adaptive,smc"], "--controllers: got 'smc'"),
         (["simulate", "--set", "adaptive.delta=0"], "adaptive.delta"),
         (["simulate", "--set", "adaptive.eta=1,-1"], "Matignon"),
         (["simulate", "--set", "pyragas.gains=0,-1", "--controllers", "pyragas"], "pyragas.gains"),

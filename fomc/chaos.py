@@ -846,6 +846,8 @@ def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, ar
         if step_count(t_end, dt) > limits.MAX_STEPS:
             raise FomcInputError(end_option, t_end, f"at most {limits.MAX_STEPS:.0e} steps of "
                                  f"dt = {dt:g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")
+        # the open-loop runs keep full memory
+        limits.check_full_memory_steps(end_option, t_end, step_count(t_end, dt), dt)
         least = forcing_periods * longest
         number(transient_option, transient, low=0.0, high=max(0.0, t_end - least))
         if t_end - transient < least:

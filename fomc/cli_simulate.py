@@ -167,7 +167,7 @@ def _controllers(args: argparse.Namespace, overrides: dict) -> tuple:
     for name in names:
         cls = lookup("--controllers", controller_class, name)
         options = overrides.pop(name, {})
-        known = {f.name for f in fields(cls)} - {"t_on"}  # t_on: the scenario's switch-on
+        known = {f.name for f in fields(cls)}  # t_on too: a switch-on of its own (reports/paper)
         for key in options:
             if key not in known:
                 raise FomcInputError(f"--set {name}.{key}", options[key], ", ".join(sorted(known)))

@@ -230,6 +230,9 @@ def _inputs(config: SimulationConfig) -> _Inputs:
     if steps > limits.MAX_STEPS:
         raise FomcInputError("t_end", config.t_end, f"at most {limits.MAX_STEPS:.0e} steps of dt "
                              f"= {dt:.6g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")  # fmt: skip
+    memory_kind = config.memory.get("kind") if isinstance(config.memory, dict) else config.memory
+    if memory_kind == "full":
+        limits.check_full_memory_steps("t_end", config.t_end, steps, dt)
     check_number("tolerance", config.tolerance, low=0.0, low_open=True, high=limits.MAX_STATE)
     for name, value in (("save_every", config.save_every),
                         ("steady_periods", config.steady_periods)):  # fmt: skip
@@ -254,6 +257,9 @@ def _inputs(config: SimulationConfig) -> _Inputs:
             f"an integer that keeps at most {limits.MAX_SERIES_ROWS:.0e} time-series rows (time "
             f"points x controllers = {rows:.3g}); or a shorter t_end",
         )  # fmt: skip
+    for c in controllers:  # a switch-on of its own: a time inside the horizon, as in a study
+        if c.t_on is not None:
+            check_number(f"{c.name}.t_on", c.t_on, low=0.0, high=t_end - dt)
     controllers = tuple(replace(c, t_on=switch_on_time(c, plant, period)) for c in controllers)
     for c in controllers:
         c.check(plant, alpha)  # the order matters to Matignon's condition on eta

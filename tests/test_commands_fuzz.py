@@ -24,6 +24,7 @@ SIMULATE = [
     (["--t-end", "-0"], "--t-end"),
     (["--t-end", "0.001"], "--t-end"),  # smaller than dt
     (["--t-end", "1e6"], "--t-end"),  # 2e8 steps: more than a study may run
+    (["--t-end", "6000"], "--t-end"),  # 1.2e6 steps with full memory (simulate's default)
     (["--t-end", "abc"], "--t-end"),
     (["--t-end", HUGE], "--t-end"),
     (["--dt", "0"], "--dt"),
@@ -47,7 +48,8 @@ SIMULATE = [
     (["--tolerance", "-1"], "--tolerance"),
     (["--save-every", "0"], "--save-every"),
     (["--save-every", "-5"], "--save-every"),
-    (["--save-every", "1", "--t-end", "40000"], "--save-every"),  # 1.6e7 time-series rows
+    (["--save-every", "1", "--t-end", "40000", "--memory", "compressed:1e-10"],
+     "--save-every"),  # 1.6e7 time-series rows
     (["--rule", "biggest"], "--rule"),
     (["--rule", "index:abc"], "--rule"),
     (["--memory", "compressed:abc"], "--memory"),
@@ -67,6 +69,9 @@ SIMULATE = [
     (["--set", "adaptive.mu=1e400"], "--set adaptive.mu"),
     (["--set", f"adaptive.mu={HUGE}"], "--set adaptive.mu"),
     (["--set", "adaptive.mu=abc"], "--set adaptive.mu"),
+    (["--set", "adaptive.t_on=abc"], "--set adaptive.t_on"),  # was a traceback in switch_on_time
+    (["--set", "adaptive.t_on=1e300"], "--set adaptive.t_on"),  # after the horizon
+    (["--set", "adaptive.t_on=-1"], "--set adaptive.t_on"),
     (["--set", "adaptive.mu={'a': [1]}"], "--set adaptive.mu"),
     (["--set", "adaptive.mu=1", "--set", "adaptive.mu=2"], "--set adaptive.mu"),
     (["--set", "constants.w=1e9"], "--set constants.w"),
@@ -95,6 +100,7 @@ UPO = [
     (["--system", "nope"], "--system"),
 ]
 CHAOS = [
+    (["--t-end", "6000"], "--t-end"),  # the open loop keeps full memory
     (["--pairs", "0"], "--pairs"),
     (["--pairs", "1000000000000"], "--pairs"),
     (["--sweep", "w:0:3:5"], "--sweep"),
@@ -125,6 +131,7 @@ CHAOS = [
     (["--sweep", "w:1:2:3", "--sweep-transient", "-5"], "--sweep-transient"),
 ]
 EXAMPLE = [
+    (["--t-end", "6000"], "--t-end"),  # full memory
     (["--batch", "0"], "--batch"),
     (["--batch", "-1"], "--batch"),
     (["--batch", "1000000000000"], "--batch"),

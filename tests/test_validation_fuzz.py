@@ -140,7 +140,9 @@ def test_malformed_mappings_are_refused_with_field_lines():
         ({("engine", "sample_every"): 1, ("engine", "samples"): 100,
           ("study", "trajectories"): 100, ("time", "t_end"): 5e4}, "engine.sample_every"),
         ({("engine", "memory"): "full", ("study", "trajectories"): 10_000,
-          ("engine", "chunk"): 10_000, ("time", "t_end"): 1e5}, "engine.chunk"),
+          ("engine", "chunk"): 10_000, ("time", "t_end"): 9e3}, "engine.chunk"),
+        # full memory's cost grows as N^2: 2e6 steps are refused (compressed memory takes them)
+        ({("engine", "memory"): "full", ("time", "t_end"): 2e4}, "time.t_end"),
         ({("study", "trajectories"): 10_000_000, ("sweep",): {"plant.alpha": [
             0.9 + 0.01 * i for i in range(10)]}}, "study.trajectories"),
     ],

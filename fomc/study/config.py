@@ -64,6 +64,23 @@ MAX_VALUES = 20_000
 #: Steps of dt per trajectory: 400 times the paper's horizon. The compressed memory's weight fit
 #: checks every step of the horizon: ~1 s per 1e6 steps, measured (2 minutes at 1e8).
 MAX_STEPS = 10_000_000
+#: Steps of dt with full memory: each step sums the whole past, so a trajectory of N steps costs
+#: N^2 / 2 history terms per state (5e11 at 1e6 steps, against 5e7 for the compressed memory's
+#: ~50 terms a step); past this, only compressed memory is accepted.
+MAX_FULL_MEMORY_STEPS = 1_000_000
+
+
+def check_full_memory_steps(field: str, given: object, steps: int, dt: float) -> None:
+    """Refuse a horizon of more than :data:`MAX_FULL_MEMORY_STEPS` steps with full memory,
+    naming ``field`` (the option or dotted path that set the horizon)."""
+    if steps > MAX_FULL_MEMORY_STEPS:
+        raise FomcInputError(
+            field, given, f"at most {MAX_FULL_MEMORY_STEPS:.0e} steps of dt = {dt:.6g} s with full "
+            f"memory (t_end <= {MAX_FULL_MEMORY_STEPS * dt:.6g} s; its cost grows as the square of "
+            "the steps), or compressed memory",
+        )  # fmt: skip
+
+
 #: Steps per UPO period (T / dt): the orbit search keeps every step of 16 periods of open loop.
 MAX_STEPS_PER_PERIOD = 100_000
 #: The lowest order: as alpha -> 0 the Caputo derivative tends to x - x(0), no longer a dynamics;
@@ -995,6 +1012,12 @@ def _size_errors(
     if kind == "full":
         worst = 0
         for cell in cells:
+            try:
+                check_full_memory_steps("time.t_end", cell.t_end, step_count(cell.t_end, cell.dt),
+                                        cell.dt)  # fmt: skip
+            except FomcInputError as error:
+                errors.append(error)  # said once, for the first cell it concerns
+                break
             plant = get_plant(cell.system)
             states = plant.n + max(
                 len(controller_class(c.name).state_names(plant)) for c in cell.controllers.values()

@@ -60,11 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     from fomc import cli_study
 
     cli_study.configure(commands)
-    for command in commands.choices.values():  # every command that runs the engine
-        command.add_argument(
-            "--arch", choices=("cpu", "cuda"), default="cpu",
-            help="Taichi backend of the commands that run kernels (default cpu)",
-        )  # fmt: skip
+    for name, command in commands.choices.items():
+        if name in KERNEL_COMMANDS or name == "regress":  # validate and report run no kernel
+            command.add_argument(
+                "--arch", choices=("cpu", "cuda"), default="cpu",
+                help="Taichi backend of the engine (default cpu)",
+            )  # fmt: skip
     return parser
 
 

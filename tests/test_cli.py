@@ -85,3 +85,16 @@ def test_quick_benchmark_runs_and_reports_every_section():
         assert row["state_error"] < 1e-3
     for phrase in ("NumPy implementation", "pycaputo", "one task per trajectory", "layout"):
         assert phrase in text
+
+
+def test_only_commands_that_run_kernels_take_arch(capsys):
+    """validate and report start no Taichi, so a backend option there would mean nothing."""
+    from fomc.cli import _parser, main
+
+    parser = _parser()
+    for command in ("validate", "report"):
+        assert main([command, "--arch", "cpu", "x"]) == 2
+        assert "unrecognized arguments: --arch" in capsys.readouterr().err
+    for command in ("run", "regress", "simulate", "upo", "chaos", "example", "bench"):
+        subparser = parser._subparsers._group_actions[0].choices[command]
+        assert any("--arch" in action.option_strings for action in subparser._actions), command

@@ -28,7 +28,7 @@ import taichi as ti
 
 from fomc.engine.memory import MemoryStrategy, memory_strategy
 from fomc.engine.problem import FractionalProblem, is_finite
-from fomc.engine.runtime import ensure_runtime
+from fomc.engine.runtime import ensure_runtime, flush_kernel_cache
 from fomc.engine.solution import Solution
 from fomc.engine.status import Status
 from fomc.engine.weights import step_factors
@@ -296,6 +296,9 @@ def solve(
     )  # fmt: skip
     ti.sync()
     wall = time.perf_counter() - start
+    if first_call:
+        # the kernel is compiled: on disk now, so that a run killed later does not compile it again
+        flush_kernel_cache()
     return Solution(
         problem=problem.name,
         state_names=problem.state_names,

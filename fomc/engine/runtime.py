@@ -37,6 +37,7 @@ class RuntimeInfo:
 
 
 _current: RuntimeInfo | None = None
+_options: dict | None = None  # what ti.init was given, for flush_kernel_cache
 
 
 def default_threads() -> int:
@@ -91,8 +92,27 @@ def ensure_runtime(arch: str | None = None, threads: int | None = None) -> Runti
             raise FomcInputError("arch", arch, f"an available backend ({error})") from None
         if ti.lang.impl.current_cfg().arch != options["arch"]:
             raise FomcInputError("arch", arch, "an available backend (Taichi did not start it)")
-    _current = RuntimeInfo(arch=arch, threads=threads)
+    global _options
+    _current, _options = RuntimeInfo(arch=arch, threads=threads), options
     return _current
+
+
+def flush_kernel_cache() -> None:
+    """Write every kernel compiled so far in this process to Taichi's offline cache, now.
+
+    Taichi 1.7 writes its disk cache only when its program is finalized: at a normal exit (or a
+    new ``ti.init``). A run ended by a kill (Ctrl-C twice, a batch system's time limit, a Dask
+    worker's nanny) would leave nothing, and the next run would compile everything again. Taichi
+    binds no call that writes the cache alone, so this starts the runtime again with the same
+    settings: ``ti.init`` finalizes the old program, which writes the cache, and every kernel
+    reloads from it on its next launch. fomc passes numpy arrays to its kernels and keeps no
+    Taichi fields, so nothing but compiled code is dropped. Does nothing before
+    :func:`ensure_runtime`.
+    """
+    if _options is None:
+        return
+    with contextlib.redirect_stdout(io.StringIO()):  # ti.init's "[Taichi] Starting on ..." line
+        ti.init(**_options)
 
 
 def cuda_unavailable() -> str | None:

@@ -492,14 +492,21 @@ def _gather(study: Study, paths: list[Path]) -> pd.DataFrame:
 
 def _samples(study: Study, prepared: dict) -> pd.DataFrame:
     """Decimated time series of the kept trajectories of every cell, every controller."""
+    from fomc import loop_metrics
+
     frames = []
     for cell_context in prepared.values():
         cell, plant = cell_context.cell, cell_context.plant
         scenarios = sample(study.seed, cell, study.series_indices)
+        # the chunks' kernel (with the metrics observer, whose output is dropped here): the
+        # observer only reads the state, so the series are the same bit for bit, and a study
+        # compiles one kernel per controller instead of two
+        settings = loop_metrics.MetricSettings(cell.tolerance, cell.steady_steps)
         for name, controller in cell.controllers.items():
             solution = _run_scenarios(
-                study, cell_context, controller, scenarios, save_every=study.sample_every
-            )
+                study, cell_context, controller, scenarios, save_every=study.sample_every,
+                metrics=settings, reference=cell_context.reference,
+            )  # fmt: skip
             reference = None
             if cell_context.reference is not None:
                 reference = cell_context.reference(solution.t)

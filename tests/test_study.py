@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fomc.errors import FomcInputError
+from fomc.grid import step_count
 from fomc.study.config import StudyErrors, load_study, study_from_mapping
 from fomc.study.run import TABLE, plan, run_study
 from fomc.study.sampling import sample
@@ -197,7 +198,9 @@ def _record_run_loop(monkeypatch) -> list[dict]:
 
     def recording(plant, controller, **options):
         calls.append({
-            "controller": type(controller).__name__, "chunk": options.get("metrics") is not None,
+            # a chunk saves only the final state; the sample series (same kernel) save more
+            "controller": type(controller).__name__,
+            "chunk": options["save_every"] == step_count(options["t_end"], options["dt"]),
             **{key: np.array(options[key], copy=True)
                for key in ("initial_states", "theta", "disturbances")},
         })  # fmt: skip

@@ -843,11 +843,8 @@ def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, ar
                          args.sweep_transient, 1))  # fmt: skip
     for end_option, transient_option, t_end, transient, forcing_periods in horizons:
         number(end_option, t_end, low=dt, high=limits.MAX_STEPS * dt)
-        if step_count(t_end, dt) > limits.MAX_STEPS:
-            raise FomcInputError(end_option, t_end, f"at most {limits.MAX_STEPS:.0e} steps of "
-                                 f"dt = {dt:g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")
         # the open-loop runs keep full memory
-        limits.check_full_memory_steps(end_option, t_end, step_count(t_end, dt), dt)
+        limits.check_steps(end_option, t_end, step_count(t_end, dt), dt, full_memory=True)
         least = forcing_periods * longest
         number(transient_option, transient, low=0.0, high=max(0.0, t_end - least))
         if t_end - transient < least:

@@ -66,10 +66,7 @@ def check_example(*, batch: int, t_end: float, alpha: float, dt: float, spread: 
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
         raise FomcInputError("seed", seed, "an integer in [0, 2**64 - 1]")
     steps = step_count(t_end, dt)
-    if steps > limits.MAX_STEPS:
-        raise FomcInputError("t_end", t_end, f"at most {limits.MAX_STEPS:.0e} steps of dt = "
-                             f"{dt:g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")  # fmt: skip
-    limits.check_full_memory_steps("t_end", t_end, steps, dt)  # the example keeps full memory
+    limits.check_steps("t_end", t_end, steps, dt, full_memory=True)  # the example keeps full memory
     rows = batch * (steps // _save_every(dt) + 1)
     if rows > limits.MAX_SERIES_ROWS:
         raise FomcInputError("batch", batch, f"at most {limits.MAX_SERIES_ROWS:.0e} rows kept "

@@ -227,12 +227,8 @@ def _inputs(config: SimulationConfig) -> _Inputs:
     dt, delay_steps = adjusted_step(period, dt_requested)
     t_end = check_number("t_end", config.t_end, low=dt, high=limits.MAX_STEPS * dt)
     steps = step_count(t_end, dt)
-    if steps > limits.MAX_STEPS:
-        raise FomcInputError("t_end", config.t_end, f"at most {limits.MAX_STEPS:.0e} steps of dt "
-                             f"= {dt:.6g} s (t_end <= {limits.MAX_STEPS * dt:.6g} s)")  # fmt: skip
     memory_kind = config.memory.get("kind") if isinstance(config.memory, dict) else config.memory
-    if memory_kind == "full":
-        limits.check_full_memory_steps("t_end", config.t_end, steps, dt)
+    limits.check_steps("t_end", config.t_end, steps, dt, full_memory=memory_kind == "full")
     check_number("tolerance", config.tolerance, low=0.0, low_open=True, high=limits.MAX_STATE)
     for name, value in (("save_every", config.save_every),
                         ("steady_periods", config.steady_periods)):  # fmt: skip

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from fomc.errors import FomcInputError, shown
+from fomc.grid import step_count
 
 #: The layout version of :meth:`Study.resolved` (for manifests): raise it when a key changes.
 RESOLVED_FORMAT = 1
@@ -70,10 +71,14 @@ MAX_STEPS = 10_000_000
 MAX_FULL_MEMORY_STEPS = 1_000_000
 
 
-def check_full_memory_steps(field: str, given: object, steps: int, dt: float) -> None:
-    """Refuse a horizon of more than :data:`MAX_FULL_MEMORY_STEPS` steps with full memory,
-    naming ``field`` (the option or dotted path that set the horizon)."""
-    if steps > MAX_FULL_MEMORY_STEPS:
+def check_steps(field: str, given: object, steps: int, dt: float, *, full_memory: bool) -> None:
+    """Refuse a horizon of more than :data:`MAX_STEPS` steps of ``dt`` (more than
+    :data:`MAX_FULL_MEMORY_STEPS` with full memory), naming ``field`` (the option or dotted path
+    that set the horizon). ``steps``: :func:`fomc.grid.step_count` of the horizon."""
+    if steps > MAX_STEPS:
+        raise FomcInputError(field, given, f"at most {MAX_STEPS:.0e} steps of dt = {dt:.6g} s "
+                             f"(t_end <= {MAX_STEPS * dt:.6g} s)")  # fmt: skip
+    if full_memory and steps > MAX_FULL_MEMORY_STEPS:
         raise FomcInputError(
             field, given, f"at most {MAX_FULL_MEMORY_STEPS:.0e} steps of dt = {dt:.6g} s with full "
             f"memory (t_end <= {MAX_FULL_MEMORY_STEPS * dt:.6g} s; its cost grows as the square of "
@@ -208,7 +213,6 @@ class Cell:
     def resolved(self) -> dict[str, Any]:
         """Every setting of the cell as it runs, defaults filled in, as JSON-able data (times
         in seconds; see :meth:`Study.resolved`)."""
-        from fomc.grid import step_count
         from fomc.plants import get_plant
 
         plant = get_plant(self.system)
@@ -634,11 +638,12 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
     t_end = dt
     if "t_end" in time_spec:
         t_end = _time(check, time_spec["t_end"], "time.t_end", period, low=dt)
-    if not check.failed("time.t_end") and t_end / dt > MAX_STEPS:
-        check.fail(
-            "time.t_end", time_spec.get("t_end"),
-            f"at most {MAX_STEPS:.0e} steps of dt = {dt:.6g} s (t_end <= {MAX_STEPS * dt:.6g} s)",
-        )  # fmt: skip
+    if not check.failed("time.t_end"):
+        try:  # full memory's tighter bound: _size_errors, which knows the engine's memory
+            check_steps("time.t_end", time_spec.get("t_end"), step_count(t_end, dt), dt,
+                        full_memory=False)  # fmt: skip
+        except FomcInputError as error:
+            check.errors.append(error)
     control_on_given = time_spec.get("control_on", f"{plant.paper.get('t_on_periods', 4)}T")
     control_on = _time(check, control_on_given, "time.control_on", period)
     times_fit = not (check.failed("time.t_end") or check.failed("time.control_on"))
@@ -971,7 +976,6 @@ def _size_errors(
     """Sizes the run could not hold: the table's rows, the time series' rows (``series``
     trajectories per cell, every ``sample_every`` steps) and a chunk's full memory."""
     from fomc.controllers import controller_class
-    from fomc.grid import step_count
     from fomc.plants import get_plant
 
     errors = []
@@ -1013,8 +1017,8 @@ def _size_errors(
         worst = 0
         for cell in cells:
             try:
-                check_full_memory_steps("time.t_end", cell.t_end, step_count(cell.t_end, cell.dt),
-                                        cell.dt)  # fmt: skip
+                check_steps("time.t_end", cell.t_end, step_count(cell.t_end, cell.dt), cell.dt,
+                            full_memory=True)  # fmt: skip
             except FomcInputError as error:
                 errors.append(error)  # said once, for the first cell it concerns
                 break

@@ -35,13 +35,12 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 from fomc.errors import FomcInputError
-from fomc.json_output import write_atomic, write_json
+from fomc.json_output import is_temporary, write_atomic, write_json
 
 STORE_FORMAT = 1  # the layout and manifest keys above; a store of another format is not resumed
 MARKER = "fomc_store"
@@ -64,7 +63,6 @@ FIGURE_PATTERNS = ("convergence_time_ecdf.png", "periodicity_time_ecdf.png",
                    "paired_*.png", "robustness_*.png", "samples_cell*.png")  # fmt: skip
 REPORT_NAMES = ("report.md", "report.html", "summary.csv", "paired.csv", "worst_cases.csv")
 
-_TEMPORARY = re.compile(r"^\..+\.\d+\.tmp$")  # what temporary_path makes, and nothing else
 _LEGACY_KEYS = {"study", "digest", "chunks", "cells", "source"}
 
 
@@ -219,15 +217,11 @@ def store_format(manifest: dict) -> int | None:
 # -- ownership ---------------------------------------------------------------------------------
 
 
-def _is_temporary(path: Path) -> bool:
-    return path.is_file() and _TEMPORARY.match(path.name) is not None
-
-
 def _holds_nothing(folder: Path) -> bool:
     """Nothing but fomc's own temporaries and empty ``chunks/`` (what a run that failed before its
     manifest was written can leave)."""
     for entry in folder.iterdir():
-        if _is_temporary(entry) or (entry.name == LOCK and entry.is_file()):
+        if is_temporary(entry) or (entry.name == LOCK and entry.is_file()):
             continue
         if entry.name == CHUNKS and entry.is_dir() and _holds_nothing(entry):
             continue
@@ -342,7 +336,7 @@ def remove_stale_temporaries(out: Path) -> list[Path]:
     for folder in (out, out / CHUNKS, out / FIGURES):
         if folder.is_dir():
             for entry in sorted(folder.iterdir()):
-                if _is_temporary(entry):
+                if is_temporary(entry):
                     entry.unlink(missing_ok=True)
                     removed.append(entry)
     return removed

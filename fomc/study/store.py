@@ -188,21 +188,6 @@ def labelled_as(path: Path, key: bytes, digest: str) -> bool:
         "digest") == digest  # fmt: skip
 
 
-def readable_parquet(path: Path) -> bool:
-    """Whether ``path`` is a parquet file that reads back whole."""
-    import pyarrow.parquet as pq
-
-    try:
-        pq.read_table(path)
-    except OSError as error:
-        if error.errno is not None:
-            raise  # the system's error, not a bad file
-        return False
-    except Exception:  # ArrowInvalid and kin
-        return False
-    return True
-
-
 def store_format(manifest: dict) -> int | None:
     """The store format of a manifest: its marker, 0 for a fomc manifest from before the marker,
     None for a file that is not a fomc manifest."""

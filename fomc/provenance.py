@@ -6,7 +6,7 @@ controller's law is a different study and a cache miss, not a silent reuse of ol
 
 The hash is of the source files of the modules that define the plant's functions (``known``,
 ``regressor``, ``gain``, ``admissible``: the module holding the plant's data too) or the
-controller class and its bases up to :class:`fomc.controllers.base.Controller`. It reads files
+controller class and its bases up to :class:`fomc.model.controllers.base.Controller`. It reads files
 only: no Taichi kernel is compiled.
 """
 
@@ -54,7 +54,7 @@ def plant_code_digest(plant) -> str:
 def controller_modules(controller_class) -> list[str]:
     """The modules of ``controller_class`` and of its bases (the base class holds shared
     behaviour such as the switch-on gate's settings)."""
-    from fomc.controllers.base import Controller
+    from fomc.model.controllers.base import Controller
 
     return sorted(
         {

@@ -89,11 +89,11 @@ def perturbed_duffing_loops(batch, seed, *, x0_spread, theta_spread, tone, **ext
     loops at dt ~ 0.01: x(0) and theta perturbed uniformly, one disturbance tone each (``tone`` =
     (amplitude, base frequency, frequency step)), the nominal UPO as target and reference;
     ``inputs`` are run_loop's keyword arguments (``extra`` added)."""
-    from fomc.closed_loop import adjusted_step
-    from fomc.controllers.base import Context
-    from fomc.disturbance import Disturbance
+    from fomc.model.controllers.base import Context
+    from fomc.model.disturbance import Disturbance
+    from fomc.model.loop import adjusted_step
+    from fomc.model.plants import get_plant
     from fomc.orbits import find_orbits
-    from fomc.plants import get_plant
 
     plant = get_plant("duffing")
     period = plant.forcing_period()

@@ -21,7 +21,7 @@ from pycaputo.stepping import evolve  # noqa: E402
 
 from fomc.engine import solve  # noqa: E402
 from fomc.engine.reference import rhs_function  # noqa: E402
-from fomc.problems import get_problem  # noqa: E402
+from fomc.model.problems import get_problem  # noqa: E402
 
 
 def _pycaputo_pece(problem, alpha, dt, t_end):

@@ -5,8 +5,8 @@ import pytest
 from conftest import same_bits
 
 from fomc.engine import solve
-from fomc.problems import get_problem
-from fomc.problems.delayed_duffing9 import params_for
+from fomc.model.problems import get_problem
+from fomc.model.problems.delayed_duffing9 import params_for
 
 
 def test_trajectory_is_bitwise_identical_alone_and_in_a_batch_of_300(rng):
@@ -117,9 +117,9 @@ def test_in_kernel_metrics_with_per_row_references_do_not_depend_on_the_batch():
     observed values are bitwise the same alone as in the batch."""
     from conftest import perturbed_duffing_loops
 
-    from fomc import loop_metrics
-    from fomc.closed_loop import run_loop
-    from fomc.controllers.linear import Linear
+    from fomc.metrics import in_kernel as loop_metrics
+    from fomc.model.controllers.linear import Linear
+    from fomc.model.loop import run_loop
     from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
 
     plant, period, delay_steps, orbit, inputs = perturbed_duffing_loops(

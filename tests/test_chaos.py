@@ -1,4 +1,5 @@
-"""fomc.chaos: the chaos verdict, the 0-1 test, Poincare sections, bifurcation diagrams, the CLI.
+"""fomc.analysis.chaos and fomc.cli.chaos: the chaos verdict, the 0-1 test, Poincare sections,
+bifurcation diagrams, the CLI.
 
 The Duffing runs use the library's defaults (t_end = 600 s, transient = 300 s) because the verdict
 at a = 0.98 depends on them: that trajectory is chaotic for ~200 s and then settles on a period-3
@@ -12,9 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from fomc import chaos
+from fomc.analysis import chaos
+from fomc.cli import chaos as chaos_command
 from fomc.errors import FomcInputError
-from fomc.plants import get_plant
+from fomc.model.plants import get_plant
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +183,7 @@ def test_bad_inputs_raise(duffing, call):
 
 def _parse(argv):
     parser = argparse.ArgumentParser(prog="fomc")
-    chaos.configure_parser(parser.add_subparsers(dest="command"))
+    chaos_command.configure_parser(parser.add_subparsers(dest="command"))
     return parser.parse_args(["chaos", *argv])
 
 
@@ -204,7 +206,7 @@ def _parse(argv):
 )
 def test_cli_rejects_bad_input(argv, tmp_path):
     with pytest.raises(FomcInputError):
-        chaos.run_command(_parse([*argv, "--out", str(tmp_path)]))
+        chaos_command.run_command(_parse([*argv, "--out", str(tmp_path)]))
 
 
 def test_cli_writes_verdict_and_diagram(tmp_path, capsys):
@@ -213,7 +215,7 @@ def test_cli_writes_verdict_and_diagram(tmp_path, capsys):
         "--t-end", "120", "--transient", "60", "--sweep", "theta4:0.2:0.3:3",
         "--sweep-t-end", "40", "--sweep-transient", "20", "--out", str(tmp_path),
     ])  # fmt: skip
-    assert chaos.run_command(args) == 0
+    assert chaos_command.run_command(args) == 0
     printed = capsys.readouterr().out
     assert "verdict: periodic" in printed and "reason:" in printed
     document = json.loads((tmp_path / "verdict.json").read_text())

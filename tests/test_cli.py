@@ -71,7 +71,7 @@ def test_quick_benchmark_runs_and_reports_every_section():
     """A smoke run of `fomc bench --quick` (the figures come from the full run, not from here)."""
     import io
 
-    from fomc.bench import run_benchmark
+    from fomc.apps.bench import run_benchmark
 
     output = io.StringIO()
     results = run_benchmark(quick=True, stream=output)

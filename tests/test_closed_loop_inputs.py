@@ -3,12 +3,12 @@
 import pytest
 
 from fomc import cli
-from fomc.controllers import controller_class
-from fomc.controllers.adaptive import Adaptive, matignon_roots
-from fomc.controllers.linear import Linear
-from fomc.controllers.pyragas import Pyragas
 from fomc.errors import FomcInputError
-from fomc.plants import get_plant
+from fomc.model.controllers import controller_class
+from fomc.model.controllers.adaptive import Adaptive, matignon_roots
+from fomc.model.controllers.linear import Linear
+from fomc.model.controllers.pyragas import Pyragas
+from fomc.model.plants import get_plant
 
 DUFFING = get_plant("duffing")
 

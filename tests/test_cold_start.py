@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SOLVE = """
 import os, signal, sys, time
 from fomc.engine import solve
-from fomc.problems.relaxation import relaxation_problem
+from fomc.model.problems.relaxation import relaxation_problem
 
 start = time.perf_counter()
 solution = solve(relaxation_problem(2), [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)

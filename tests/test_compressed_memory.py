@@ -21,15 +21,15 @@ import pytest
 import taichi as ti
 from conftest import perturbed_duffing_loops, same_bits
 
-from fomc.closed_loop import run_loop, switch_on_time
-from fomc.controllers.adaptive import Adaptive
-from fomc.controllers.linear import Linear
 from fomc.engine import FractionalProblem, solve
 from fomc.engine.memory import memory_strategy
 from fomc.engine.memory.compressed import CompressedMemory
 from fomc.engine.memory.soe import compress_kernel
-from fomc.metrics import trajectory_metrics
-from fomc.problems import get_problem
+from fomc.metrics.from_series import trajectory_metrics
+from fomc.model.controllers.adaptive import Adaptive
+from fomc.model.controllers.linear import Linear
+from fomc.model.loop import run_loop, switch_on_time
+from fomc.model.problems import get_problem
 
 getcontext().prec = 40
 ORDERS = [0.3, 0.5, 0.9, 0.98, 1.0]

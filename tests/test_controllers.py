@@ -6,16 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from fomc.closed_loop import closed_loop
-from fomc.controllers.adaptive import Adaptive
-from fomc.controllers.base import Context
-from fomc.controllers.linear import Linear
-from fomc.controllers.pyragas import Pyragas
-from fomc.disturbance import Disturbance
 from fomc.engine.pece import history_window
 from fomc.engine.reference import _point_evaluator
+from fomc.model.controllers.adaptive import Adaptive
+from fomc.model.controllers.base import Context
+from fomc.model.controllers.linear import Linear
+from fomc.model.controllers.pyragas import Pyragas
+from fomc.model.disturbance import Disturbance
+from fomc.model.loop import closed_loop
+from fomc.model.plants import evaluate_plant, get_plant
 from fomc.orbits.harmonic_balance import Orbit
-from fomc.plants import evaluate_plant, get_plant
 
 DT = 0.01
 STEP = 4000  # t = 40 s, after t_on

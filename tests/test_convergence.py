@@ -16,7 +16,7 @@ import pymittagleffler
 import pytest
 
 from fomc.engine import solve
-from fomc.problems import get_problem
+from fomc.model.problems import get_problem
 
 STEPS = [2.0**-m for m in range(6, 11)]
 
@@ -40,7 +40,7 @@ def test_observed_order_matches_one_plus_alpha(alpha):
 
 def test_vector_state_and_batch_of_rates_converge_alike():
     """A batch of rates and a 3-component state: each component is the scalar solution."""
-    from fomc.problems.relaxation import relaxation_problem
+    from fomc.model.problems.relaxation import relaxation_problem
 
     rates = np.array([[0.5], [1.0], [2.0]])
     solution = solve(

@@ -5,7 +5,7 @@ import pytest
 
 from fomc.engine import solve
 from fomc.errors import FomcInputError
-from fomc.problems import get_problem
+from fomc.model.problems import get_problem
 
 DUFFING = get_problem("duffing_open_loop")
 GOOD = dict(alpha=0.9, dt=0.01, t_end=1.0)

@@ -9,8 +9,8 @@ import pytest
 from conftest import RECORDED_INPUT
 
 from fomc.engine import solve, solve_reference
-from fomc.problems import get_problem
-from fomc.problems.delayed_duffing9 import params_for
+from fomc.model.problems import get_problem
+from fomc.model.problems.delayed_duffing9 import params_for
 
 
 def _compare(problem, initial, params, tolerance, **grid):

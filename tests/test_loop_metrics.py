@@ -1,17 +1,18 @@
-"""Metrics computed inside the kernel (fomc.loop_metrics) against the same metrics computed from
-the stored time series (fomc.metrics), on the same runs; observing changes nothing else."""
+"""Metrics computed inside the kernel (fomc.metrics.in_kernel) against the same metrics computed
+from the stored time series (fomc.metrics.from_series), on the same runs; observing changes nothing
+else."""
 
 import numpy as np
 import pytest
 from conftest import perturbed_duffing_loops, same_bits
 
-from fomc import loop_metrics
-from fomc.closed_loop import run_loop, switch_on_time
-from fomc.controllers.adaptive import Adaptive
-from fomc.controllers.linear import Linear
 from fomc.engine.status import Status
 from fomc.grid import step_count
-from fomc.metrics import trajectory_metrics
+from fomc.metrics import in_kernel as loop_metrics
+from fomc.metrics.from_series import trajectory_metrics
+from fomc.model.controllers.adaptive import Adaptive
+from fomc.model.controllers.linear import Linear
+from fomc.model.loop import run_loop, switch_on_time
 
 STEADY_PERIODS = 3
 PAIRS = {

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from conftest import same_bits
 
-from fomc.closed_loop import run_loop
-from fomc.controllers.pyragas import Pyragas
+from fomc.model.controllers.pyragas import Pyragas
+from fomc.model.loop import run_loop
+from fomc.model.plants import drift, evaluate_plant, get_plant
 from fomc.orbits import find_orbits
 from fomc.orbits.harmonic_balance import basis
-from fomc.plants import drift, evaluate_plant, get_plant
 
 
 @pytest.fixture(scope="module")
@@ -85,8 +85,8 @@ def test_gyro_regressor_identity():
 
 
 def test_gyro_singularity_has_its_own_status():
-    from fomc.controllers.none import OpenLoop
     from fomc.engine.status import Status
+    from fomc.model.controllers.none import OpenLoop
 
     plant = get_plant("gyro")
     # a push towards x1 = pi: the regressor term -psi1^2 tan(x1/2)... repels from 0 only weakly
@@ -176,7 +176,7 @@ _ORBITS_UNDER_THREADS = """
 import sys
 import numpy as np
 from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
-from fomc.plants import get_plant
+from fomc.model.plants import get_plant
 plant = get_plant("duffing")
 start, thetas = np.load(sys.argv[1]), np.load(sys.argv[2])
 orbits = solve_harmonic_balance_batch(

@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from fomc import cli
-from fomc.json_output import number, plain, temporary_path, write_json
-from fomc.output_folder import MARKER_FILE, claim
+from fomc.io.json_output import number, plain, temporary_path, write_json
+from fomc.io.output_folder import MARKER_FILE, claim
 from fomc.study.store import StoreError
 
 # -- the JSON encoding -------------------------------------------------------------------------
@@ -45,7 +45,7 @@ def test_golden_files_use_the_same_encoding():
 def test_chaos_verdict_writes_inf_as_a_string(tmp_path):
     from dataclasses import fields
 
-    from fomc.chaos import ChaosVerdict
+    from fomc.analysis.chaos import ChaosVerdict
 
     values = {f.name: 0.0 for f in fields(ChaosVerdict)}
     values.update(verdict="periodic", chaotic=False, reason="r", lyapunov=math.nan,

@@ -98,9 +98,11 @@ def _edit(path: Path, old: str, new: str) -> None:
 def test_editing_a_plant_s_equations_changes_the_digest_and_the_orbit_cache_key(
     tmp_path, monkeypatch
 ):
-    from fomc import plants
+    from fomc.model import plants
 
-    module = _copied_module(tmp_path, monkeypatch, ROOT / "fomc/plants/duffing.py", "edited_duff")
+    module = _copied_module(
+        tmp_path, monkeypatch, ROOT / "fomc/model/plants/duffing.py", "edited_duff"
+    )
     monkeypatch.setitem(plants._REGISTRY, "duffing", "edited_duff:DUFFING")
     keys = []
 
@@ -125,9 +127,9 @@ def test_editing_a_plant_s_equations_changes_the_digest_and_the_orbit_cache_key(
 
 
 def test_editing_a_controller_s_law_changes_the_digest(tmp_path, monkeypatch):
-    from fomc import controllers
+    from fomc.model import controllers
 
-    source = ROOT / "fomc/controllers/pyragas.py"
+    source = ROOT / "fomc/model/controllers/pyragas.py"
     _copied_module(tmp_path, monkeypatch, source, "edited_pyragas")
     monkeypatch.setitem(controllers._REGISTRY, "pyragas", "edited_pyragas:Pyragas")
     before = study_from_mapping(STUDY)
@@ -225,7 +227,7 @@ def test_an_orbit_index_past_the_orbits_found_names_plant_orbit_rule_and_the_cou
 
 
 def test_find_orbits_refuses_a_bad_rule_before_searching(monkeypatch):
-    from fomc.plants import get_plant
+    from fomc.model.plants import get_plant
 
     def no_search(*args, **kwargs):
         raise AssertionError("the search ran")
@@ -254,7 +256,7 @@ def test_validation_starts_no_taichi_runtime():
 def test_find_orbits_names_plant_orbit_rule_when_index_k_is_past_the_cached_orbits(
     tmp_path, monkeypatch
 ):
-    from fomc.plants import get_plant
+    from fomc.model.plants import get_plant
 
     cached = tmp_path / "search.json"
     cached.write_text(json.dumps(_search(0).to_dict()))  # a search that found no orbit

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from fomc import cli
-from fomc.metrics import convergence_time
+from fomc.metrics.from_series import convergence_time
 
 
 def test_convergence_time_definition():
@@ -99,7 +99,7 @@ def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     ],
 )  # fmt: skip
 def test_a_missing_convergence_time_says_why(error, t_on, dwell, stopped_at, expected):
-    from fomc.metrics import missing_time_reason
+    from fomc.metrics.from_series import missing_time_reason
 
     t, error = np.arange(10.0), np.array(error, dtype=float)
     reason = missing_time_reason(t, error, 0.1, t_on, dwell, stopped_at)
@@ -140,7 +140,7 @@ def test_rerun_into_its_own_folder_replaces_its_figures_and_keeps_the_users_file
     """An adaptive run draws k_hat.png; a linear-only rerun into the same folder draws none and
     removes the old one (it is not listed as written either); the user's file stays; a study's
     results store or a folder of the user's is refused before anything runs."""
-    from fomc.output_folder import MARKER_FILE
+    from fomc.io.output_folder import MARKER_FILE
 
     out = tmp_path / "sim"
     argv = ["simulate", "--t-end", "30", "--dt", "0.02", "--no-disturbance", "--out", str(out)]

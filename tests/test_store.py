@@ -409,7 +409,7 @@ def test_a_file_system_problem_is_one_line_exit_2_and_leaves_no_temporary(
 
 
 def test_an_os_error_is_one_line_and_a_bug_stays_a_traceback(monkeypatch, capsys, study_file):
-    from fomc import cli_study
+    from fomc.cli import study as cli_study
 
     def denied(_):
         raise PermissionError(errno.EACCES, "Permission denied", "/somewhere/manifest.json")
@@ -429,7 +429,7 @@ def test_an_os_error_is_one_line_and_a_bug_stays_a_traceback(monkeypatch, capsys
 def test_write_json_is_atomic(tmp_path, monkeypatch):
     import pathlib
 
-    from fomc.json_output import write_json
+    from fomc.io.json_output import write_json
 
     path = write_json(tmp_path / "m.json", {"a": 1})
     real = pathlib.Path.write_text

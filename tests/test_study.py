@@ -189,12 +189,12 @@ def test_engine_keep_adds_time_series_of_chosen_trajectories(tmp_path):
 
 
 def _record_run_loop(monkeypatch) -> list[dict]:
-    """Wrap ``fomc.closed_loop.run_loop`` (what a study calls for every chunk and controller) to
+    """Wrap ``fomc.model.loop.run_loop`` (what a study calls for every chunk and controller) to
     record what each call received; return the list the calls are appended to."""
-    import fomc.closed_loop
+    import fomc.model.loop
     import fomc.orbits.search  # noqa: F401  (binds its own run_loop first: its calls are not ours)
 
-    calls, original = [], fomc.closed_loop.run_loop
+    calls, original = [], fomc.model.loop.run_loop
 
     def recording(plant, controller, **options):
         calls.append({
@@ -206,7 +206,7 @@ def _record_run_loop(monkeypatch) -> list[dict]:
         })  # fmt: skip
         return original(plant, controller, **options)
 
-    monkeypatch.setattr(fomc.closed_loop, "run_loop", recording)
+    monkeypatch.setattr(fomc.model.loop, "run_loop", recording)
     return calls
 
 
@@ -413,7 +413,7 @@ def test_fomc_validate_and_run_on_the_command_line(tmp_path):
 
 def test_a_replayed_trajectory_has_the_metrics_of_its_row(reference_table, tmp_path):
     """fomc simulate --from: the same scenario, the full time series, the same numbers."""
-    from fomc.simulate import simulate
+    from fomc.apps.simulate import simulate
     from fomc.study.replay import replay_config
 
     store = tmp_path / "store"

@@ -7,7 +7,7 @@ A problem is data plus small Taichi functions. The engine integrates
 for B trajectories at once, each with its own initial state ``y0`` (row of a ``(B, n_state)`` array)
 and parameter row ``p`` (row of a ``(B, n_params)`` array).
 
-To define a problem (one module, then an entry in :mod:`fomc.problems`):
+To define a problem (one module, then an entry in :mod:`fomc.model.problems`):
 
 1. Say ``n_state`` and ``n_params`` and name the components (``state_names``, ``param_names``).
 2. Write ``rhs`` as a ``@ti.func`` with the signature

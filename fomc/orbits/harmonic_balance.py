@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fomc.plants.base import Plant, drift, evaluate_plant
+from fomc.model.plants.base import Plant, drift, evaluate_plant
 
 # real coefficients of x1: [a0, a1..aH, b1..bH], x1 = a0 + sum a_k cos(k w0 t) + b_k sin(k w0 t)
 

@@ -36,10 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fomc.closed_loop import adjusted_step, run_loop
 from fomc.errors import FomcInputError
+from fomc.model.loop import adjusted_step, run_loop
+from fomc.model.plants.base import Plant
 from fomc.orbits.harmonic_balance import Orbit, series_of, solve_harmonic_balance
-from fomc.plants.base import Plant
 from fomc.provenance import plant_code_digest
 
 SEARCH_VERSION = 3
@@ -226,7 +226,7 @@ def find_orbits(
         cached = OrbitSearch.from_dict(json.loads(path.read_text()))
         return _with_rule(cached, rule, rule_field)
 
-    from fomc.controllers.none import OpenLoop
+    from fomc.model.controllers.none import OpenLoop
 
     dt_used, delay_steps = adjusted_step(period, dt)
     rng = np.random.default_rng(seed)
@@ -404,7 +404,7 @@ def _cross_check(plant: Plant, orbit: Orbit, *, alpha, dt, theta, constants, per
     """Pyragas loops (exact model, no disturbance, on from t = 0) started on x*(0), one per gain
     pair of ``CROSS_CHECK_GAINS`` (in one batch); the best distance to x* over the last period,
     the max |u| there, and the gains that gave it."""
-    from fomc.controllers.pyragas import Pyragas
+    from fomc.model.controllers.pyragas import Pyragas
 
     settings = [Pyragas(t_on=0.0, gains=(*(0.0,) * (plant.n - 2), *g)) for g in CROSS_CHECK_GAINS]
     solution = run_loop(

@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from fomc.errors import FomcInputError
-from fomc.json_output import number as _number
-from fomc.json_output import plain as _plain
-from fomc.json_output import write_text_atomic
+from fomc.io.json_output import number as _number
+from fomc.io.json_output import plain as _plain
+from fomc.io.json_output import write_text_atomic
 from fomc.report import aggregate
 from fomc.study.store import StoreError, read_manifest, read_table
 

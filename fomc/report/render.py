@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from fomc.report import aggregate, figures
+from fomc.plots import report as figures
+from fomc.report import aggregate
 from fomc.study.store import (
     FIGURE_PATTERNS,
     SAMPLES,

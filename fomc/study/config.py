@@ -93,7 +93,7 @@ MAX_STEPS_PER_PERIOD = 100_000
 MIN_ALPHA = 0.01
 #: Rows of the decimated time series (time points x series trajectories x controllers x cells).
 MAX_SERIES_ROWS = 10_000_000
-#: The engine's state bound (:func:`fomc.closed_loop.run_loop`'s ``state_bound``): a state beyond
+#: The engine's state bound (:func:`fomc.model.loop.run_loop`'s ``state_bound``): a state beyond
 #: it stops a trajectory as OUT_OF_BOUNDS. Initial states, disturbance levels and tolerances are
 #: bounded by it: a larger value stops every trajectory at its first step.
 MAX_STATE = 1e6
@@ -213,7 +213,7 @@ class Cell:
     def resolved(self) -> dict[str, Any]:
         """Every setting of the cell as it runs, defaults filled in, as JSON-able data (times
         in seconds; see :meth:`Study.resolved`)."""
-        from fomc.plants import get_plant
+        from fomc.model.plants import get_plant
 
         plant = get_plant(self.system)
         return {
@@ -306,8 +306,8 @@ class Study:
 
     @functools.cached_property
     def _code(self) -> dict[str, dict[str, str]]:
-        from fomc.controllers import controller_class
-        from fomc.plants import get_plant
+        from fomc.model.controllers import controller_class
+        from fomc.model.plants import get_plant
         from fomc.provenance import controller_code_digest, plant_code_digest
 
         systems = {cell.system for cell in self.cells}
@@ -551,9 +551,9 @@ def _components(check: _Checker, value: Any, path: str, n: int) -> list[float]:
 
 def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) -> Cell | None:
     from fomc.grid import adjusted_step
+    from fomc.model.plants import get_plant, plant_names
+    from fomc.model.plants.base import named_values
     from fomc.orbits.search import parse_orbit_rule
-    from fomc.plants import get_plant, plant_names
-    from fomc.plants.base import named_values
 
     if "plant" not in data:  # said once, for the whole file
         return None
@@ -722,7 +722,7 @@ def _check_window(check, t_end, control_on, period, steady, steady_given, contro
 
 def _controller(check: _Checker, spec: Any, path: str, plant, alpha: float, control_on: float):
     """One ``[controllers.NAME]`` table -> its validated settings, or None (mistakes recorded)."""
-    from fomc.controllers import controller_class, controller_names
+    from fomc.model.controllers import controller_class, controller_names
 
     if not isinstance(spec, dict):
         check.fail(path, spec, "a table with kind = " + " or ".join(controller_names()))
@@ -785,7 +785,7 @@ def _uncertainty(check: _Checker, data: Any, plant, dt: float) -> Uncertainty:
         spec.get("disturbance", {}), "uncertainty.disturbance",
         ("components", "bias", "amplitude", "frequency", "phase"),
     )  # fmt: skip
-    from fomc.disturbance import MAX_TONES
+    from fomc.model.disturbance import MAX_TONES
 
     components = check.integer(
         disturbance.get("components", 0), "uncertainty.disturbance.components", 0, MAX_TONES, 0
@@ -975,8 +975,8 @@ def _size_errors(
 ) -> list[FomcInputError]:
     """Sizes the run could not hold: the table's rows, the time series' rows (``series``
     trajectories per cell, every ``sample_every`` steps) and a chunk's full memory."""
-    from fomc.controllers import controller_class
-    from fomc.plants import get_plant
+    from fomc.model.controllers import controller_class
+    from fomc.model.plants import get_plant
 
     errors = []
     rows = trajectories * sum(len(cell.controllers) for cell in cells)

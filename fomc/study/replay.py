@@ -7,9 +7,9 @@ the table summarises, with the full time series and the figures of ``fomc simula
 
 from pathlib import Path
 
-from fomc.disturbance import MAX_TONES, Disturbance
+from fomc.apps.simulate import SimulationConfig
 from fomc.errors import FomcInputError
-from fomc.simulate import SimulationConfig
+from fomc.model.disturbance import MAX_TONES, Disturbance
 from fomc.study.config import study_from_mapping
 from fomc.study.sampling import sample
 from fomc.study.store import MANIFEST, StoreError, read_manifest

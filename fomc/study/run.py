@@ -46,7 +46,7 @@ import pandas as pd
 
 from fomc.errors import FomcInputError
 from fomc.grid import step_count
-from fomc.json_output import write_json
+from fomc.io.json_output import write_json
 from fomc.study import store
 from fomc.study.config import RESOLVED_FORMAT, Cell, Study
 from fomc.study.sampling import sample
@@ -100,8 +100,8 @@ class _CellContext:
 
 
 def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True) -> _CellContext:
+    from fomc.model.plants import get_plant
     from fomc.orbits import find_orbits
-    from fomc.plants import get_plant
 
     plant = get_plant(cell.system)
     say(f"cell {cell.index}: period-{cell.period:.4g} orbits of {plant.name} (harmonic balance)")
@@ -130,8 +130,8 @@ def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True
 def cell_context(cell: Cell, target, orbit: dict | None = None) -> _CellContext:
     """What a chunk of ``cell`` needs, given the cell's target orbit (found by the client): the
     same object whether the chunk runs here or on a cluster worker."""
-    from fomc.controllers.base import Context
-    from fomc.plants import get_plant
+    from fomc.model.controllers.base import Context
+    from fomc.model.plants import get_plant
 
     plant = get_plant(cell.system)
     context = Context(orbit=target, alpha=cell.alpha, nominal_theta=plant.theta,
@@ -142,7 +142,7 @@ def cell_context(cell: Cell, target, orbit: dict | None = None) -> _CellContext:
 def _run_scenarios(study: Study, prepared: _CellContext, controller, scenarios, **options):
     """One controller on sampled scenarios of a cell: the one run_loop call of a study (the
     chunks and the sample time series differ only in ``options``)."""
-    from fomc.closed_loop import run_loop
+    from fomc.model.loop import run_loop
 
     cell = prepared.cell
     return run_loop(
@@ -155,8 +155,8 @@ def _run_scenarios(study: Study, prepared: _CellContext, controller, scenarios, 
 
 def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.DataFrame, float]:
     """The rows of one chunk (every controller on the same scenarios) and the kernel seconds."""
-    from fomc import loop_metrics
     from fomc.engine.status import describe
+    from fomc.metrics import in_kernel as loop_metrics
 
     cell, plant = prepared.cell, prepared.plant
     scenarios = sample(study.seed, cell, np.arange(chunk.start, chunk.stop))
@@ -492,7 +492,7 @@ def _gather(study: Study, paths: list[Path]) -> pd.DataFrame:
 
 def _samples(study: Study, prepared: dict) -> pd.DataFrame:
     """Decimated time series of the kept trajectories of every cell, every controller."""
-    from fomc import loop_metrics
+    from fomc.metrics import in_kernel as loop_metrics
 
     frames = []
     for cell_context in prepared.values():

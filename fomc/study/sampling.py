@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fomc.disturbance import BLOCK_SIZE
-from fomc.plants import get_plant
+from fomc.model.disturbance import BLOCK_SIZE
+from fomc.model.plants import get_plant
 from fomc.study.config import Cell
 
 

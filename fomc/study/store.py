@@ -40,7 +40,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from fomc.errors import FomcInputError
-from fomc.json_output import is_temporary, write_atomic, write_json
+from fomc.io.json_output import is_temporary, write_atomic, write_json
 
 STORE_FORMAT = 1  # the layout and manifest keys above; a store of another format is not resumed
 MARKER = "fomc_store"
@@ -100,8 +100,8 @@ def write_parquet(
 
 
 def write_file(path: str | Path, write) -> Path:
-    """``write(temporary)`` then rename onto ``path`` (:func:`fomc.json_output.write_atomic`: on a
-    failure the temporary is removed and ``path`` keeps what it held), with the path named in
+    """``write(temporary)`` then rename onto ``path`` (:func:`fomc.io.json_output.write_atomic`:
+    on a failure the temporary is removed and ``path`` keeps what it held), with the path named in
     the error: pyarrow's and matplotlib's ``OSError`` of a full disk names no file."""
     try:
         return write_atomic(path, write)
@@ -218,7 +218,7 @@ def check_folder_path(out: Path) -> None:
     """Refuse, as one StoreError naming the path, an output folder path that fomc could not
     create or write: a file, a path below a file, a folder (or the nearest existing parent of a
     missing one) fomc may not write to. Writes nothing. (Also used by ``fomc simulate``, ``upo``,
-    ``chaos`` and ``example``: :mod:`fomc.output_folder`.)"""
+    ``chaos`` and ``example``: :mod:`fomc.io.output_folder`.)"""
     for parent in reversed(out.parents):  # the first ancestor that is a file blocks the path
         if parent.exists() and not parent.is_dir():
             raise StoreError(out, f"below {short_path(parent)}, which is a file",

@@ -1,0 +1,203 @@
+"""A closed loop's metrics computed inside the kernel as it runs: no time series is kept.
+
+The definitions are those of :mod:`fomc.metrics.from_series` (which computes them from stored
+series, for ``fomc simulate``); ``tests/test_loop_metrics.py`` checks that both agree on the same
+runs:
+
+- periodicity error ||x(t) - x(t - T)||_2 over the plant states (undefined for t < T: counted as
+  above the tolerance), tracking error ||x(t) - x*(t)||_2 to a reference orbit; "below the
+  tolerance" is ``error < tolerance`` on the error itself (not its square), as in
+  fomc.metrics.from_series;
+- ``*_time``: the first grid time t >= t_on after which the error stays below the tolerance until
+  t_end, over at least the last ``dwell`` grid points (NaN otherwise, or if the trajectory
+  stopped);
+- ``steady_state_error``, ``periodicity_error``: RMS over the steady window (the last
+  ``steady_steps`` grid points, steps n_steps + 1 - steady_steps .. n_steps); ``*_max``: the
+  maximum over the same points. Both skip the points of the window with t < T, where the
+  periodicity error is undefined (NaN if that leaves none). With ``dwell`` = ``steady_steps`` and a
+  window that starts at or after t_on (and T), a time is finite exactly when the maximum is
+  below the tolerance: the maximum is the quantity the convergence rule uses, the RMS is not;
+- ``control_rms``, ``control_peak``: over t >= t_on; ``control_steady_rms`` over the window;
+- ``state_peak``: max |x_i| over the run (how far a trajectory went before it stopped).
+
+Per step the observer reads x(t - T) and u(t) from the history ring, evaluates the reference
+series (one cos, one sin and a recurrence over the harmonics used) and updates thirteen running
+values (:data:`OBSERVED`).
+The parameter row carries a ``metrics`` block ``[tolerance, on_step, steady_start_step,
+has_reference]`` and the reference orbit (:mod:`fomc.model.orbit_series`).
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+
+from fomc.engine.problem import past_value
+from fomc.model import orbit_series as series
+
+OBSERVED = (
+    ("periodicity_last_above", -1.0),  # last step >= on_step with the error >= tolerance
+    ("tracking_last_above", -1.0),
+    ("steady_periodicity_sq", 0.0),
+    ("steady_periodicity_count", 0.0),
+    ("steady_tracking_sq", 0.0),
+    ("steady_periodicity_max", 0.0),  # max of the error (not squared) over the steady window
+    ("steady_tracking_max", 0.0),
+    ("steady_control_sq", 0.0),
+    ("steady_count", 0.0),
+    ("control_sq", 0.0),
+    ("control_count", 0.0),
+    ("control_peak", 0.0),
+    ("state_peak", 0.0),
+)
+NAMES = tuple(name for name, _ in OBSERVED)
+INITIAL = tuple(value for _, value in OBSERVED)
+BLOCK_SIZE = 4
+
+
+@dataclass(frozen=True)
+class MetricSettings:
+    """``tolerance`` on both errors; ``steady_steps`` grid points in the steady window."""
+
+    tolerance: float
+    steady_steps: int
+
+
+def on_step(t_on: float, dt: float) -> int:
+    """The first grid step with t >= t_on."""
+    return max(0, math.ceil((t_on - 1e-12) / dt - 1e-9))
+
+
+def block(settings: MetricSettings, *, t_on: float, dt: float, n_steps: int, reference) -> list:
+    """The row's ``metrics`` block for a run of ``n_steps`` steps."""
+    steady_start = max(0, n_steps + 1 - settings.steady_steps)
+    return [settings.tolerance, on_step(t_on, dt), steady_start, 0.0 if reference is None else 1.0]
+
+
+def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, reference_at: int):
+    """``observe(t, y, traj, step, params, past, observed)`` for a loop whose plant has ``n``
+    states (the first ``n`` of ``n_state``), the u channel first after the states."""
+    x_star = series.series_function(n, reference_at)
+    u_channel = n_state
+    (
+        periodicity_last, tracking_last, steady_periodicity, steady_periodicity_count,
+        steady_tracking, steady_periodicity_max, steady_tracking_max, steady_control, steady_count,
+        control_sq, control_count, control_peak, state_peak_at,
+    ) = range(len(NAMES))  # fmt: skip
+
+    @ti.func
+    def observe(
+        t, y, traj, step, params: ti.template(), past: ti.template(), observed: ti.template()
+    ):
+        tolerance = params[traj, metrics_at]
+        first_on = ti.i32(params[traj, metrics_at + 1])
+        steady_start = ti.i32(params[traj, metrics_at + 2])
+        has_reference = params[traj, metrics_at + 3] > 0.5
+        delay_steps = ti.i32(params[traj, loop_at])
+        periodicity_sq = 0.0
+        for i in ti.static(range(n)):
+            gap = y[i] - past_value(past, traj, i, step - delay_steps)
+            periodicity_sq += gap * gap
+        periodicity_defined = step >= delay_steps
+        tracking_sq = 0.0
+        if has_reference:
+            target = x_star(t, traj, params)
+            for i in ti.static(range(n)):
+                tracking_sq += (y[i] - target[i]) ** 2
+        u = past_value(past, traj, u_channel, step)
+        # compare the errors, not their squares, with the tolerance: then "converged" and "the
+        # maximum over the steady window is below the tolerance" are one test, to the last bit
+        periodicity = ti.sqrt(periodicity_sq)
+        tracking = ti.sqrt(tracking_sq)
+        if step >= first_on:
+            above = 1
+            if periodicity_defined:
+                if periodicity < tolerance:
+                    above = 0
+            if above == 1:
+                observed[traj, periodicity_last] = step
+            if has_reference:
+                if tracking >= tolerance:  # (a NaN state has stopped the trajectory)
+                    observed[traj, tracking_last] = step
+            observed[traj, control_sq] += u * u
+            observed[traj, control_count] += 1.0
+            peak = observed[traj, control_peak]
+            observed[traj, control_peak] = ti.max(peak, ti.abs(u))
+        if step >= steady_start:
+            if periodicity_defined:
+                observed[traj, steady_periodicity] += periodicity_sq
+                observed[traj, steady_periodicity_count] += 1.0
+                largest = observed[traj, steady_periodicity_max]
+                observed[traj, steady_periodicity_max] = ti.max(largest, periodicity)
+            observed[traj, steady_tracking] += tracking_sq
+            largest_tracking = observed[traj, steady_tracking_max]
+            observed[traj, steady_tracking_max] = ti.max(largest_tracking, tracking)
+            observed[traj, steady_control] += u * u
+            observed[traj, steady_count] += 1.0
+        state_peak = observed[traj, state_peak_at]
+        for i in ti.static(range(n)):
+            state_peak = ti.max(state_peak, ti.abs(y[i]))
+        observed[traj, state_peak_at] = state_peak
+
+    return observe
+
+
+def _convergence_time(last_above, first_on: int, n_steps: int, dt: float, dwell: int):
+    start = np.where(last_above < first_on, first_on, last_above + 1.0)  # first step below for good
+    # below over the last `dwell` grid points at least (steps start .. n_steps)
+    return np.where(n_steps + 1 - start >= dwell, start * dt, np.nan)
+
+
+def summarize(
+    solution, *, dt: float, first_on: int, has_reference, dwell: int = 1
+) -> dict[str, np.ndarray]:
+    """Per-trajectory metrics (arrays of shape (B,)) from a run's observed values, named as in a
+    study's table: ``periodicity_time``, ``periodicity_error`` (RMS), ``periodicity_error_max``,
+    ``control_rms``, ``control_peak``, ``control_steady_rms``, ``state_peak`` and, where a
+    trajectory has a reference, ``convergence_time``, ``steady_state_error`` (RMS),
+    ``steady_state_error_max`` (times in s from t = 0; see the module docstring).
+
+    NaN for every trajectory that did not reach the final time (``state_peak`` excepted).
+    ``has_reference``: whether the tracking error had a reference, for all (bool) or per
+    trajectory ((B,) bool); NaN where it had none. ``dwell``: grid points the error must stay
+    below the tolerance at the end to count as converged (the steady window in a study)."""
+    values = {name: solution.observed[:, index] for index, name in enumerate(NAMES)}
+    done = solution.status == 0
+    n_steps = solution.n_steps
+
+    def rms(total, count):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(count > 0, np.sqrt(total / np.maximum(count, 1)), np.nan)
+
+    out = {
+        "periodicity_time": _convergence_time(
+            values["periodicity_last_above"], first_on, n_steps, dt, dwell
+        ),
+        "periodicity_error": rms(
+            values["steady_periodicity_sq"], values["steady_periodicity_count"]
+        ),
+        "periodicity_error_max": np.where(
+            values["steady_periodicity_count"] > 0, values["steady_periodicity_max"], np.nan
+        ),
+        "control_rms": rms(values["control_sq"], values["control_count"]),
+        "control_peak": np.where(values["control_count"] > 0, values["control_peak"], np.nan),
+        "control_steady_rms": rms(values["steady_control_sq"], values["steady_count"]),
+    }
+    referenced = np.broadcast_to(np.asarray(has_reference, dtype=bool), done.shape)
+    if referenced.any():
+        out["convergence_time"] = np.where(
+            referenced,
+            _convergence_time(values["tracking_last_above"], first_on, n_steps, dt, dwell),
+            np.nan,
+        )
+        out["steady_state_error"] = np.where(
+            referenced, rms(values["steady_tracking_sq"], values["steady_count"]), np.nan
+        )
+        out["steady_state_error_max"] = np.where(
+            referenced & (values["steady_count"] > 0), values["steady_tracking_max"], np.nan
+        )
+    for name in out:
+        out[name] = np.where(done, out[name], np.nan)
+    out["state_peak"] = values["state_peak"]
+    return out

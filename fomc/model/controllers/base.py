@@ -1,0 +1,155 @@
+"""The controller contract: settings (a frozen dataclass, validated) plus one Taichi control law.
+
+A controller class provides, for a given plant:
+
+- ``state_names(plant)``: its own fractional states (the adaptive law's theta_hat, k_hat and
+  I^a e), integrated with the plant as one commensurate system (NOTES.md);
+- ``blocks(plant)``: the named blocks it needs in a trajectory's parameter row;
+- ``build_law(plant, loop)``: a ``ti.func law(t, y, traj, step, params, past)`` returning
+  ``ti.Vector(2 + n_extra)``: ``[u, S, D^a(extra states)...]``. ``loop`` (a
+  :class:`fomc.model.loop.LoopLayout`) gives the column of each block and Taichi helpers to read
+  x(t - T), u(t - T) and extra states (t - T). The closed loop gates the law on t >= t_on and
+  saturates u; the law itself computes the unsaturated control;
+- ``encode(plant, context)``: the values of its blocks, and ``initial_extra(plant)``: the initial
+  values of its states.
+
+Settings common to all: ``t_on`` [s] (None: the paper's 4 T) and ``u_max`` (None: no saturation).
+"""
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
+
+import numpy as np
+
+from fomc.errors import FomcInputError
+
+#: The largest gain, rate or bound a controller setting may have. Physically: the explicit PECE
+#: step is stable for a stiffness of about 1 / h^a (h^a ~ 0.005 at the default step), so a gain of
+#: 1e6 already makes a trajectory diverge in its first steps; beyond it only overflow is new.
+MAX_SETTING = 1e6
+
+
+def check_vector(
+    field: str,
+    value: Any,
+    size: int,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    high: float = MAX_SETTING,
+) -> tuple[float, ...]:
+    """``value`` as a tuple of ``size`` finite floats with |entry| <= ``high``; names ``field`` in
+    the error otherwise (never raises anything else, whatever ``value`` is)."""
+    array = None
+    if value is not None and not isinstance(value, (bool, str, bytes, dict)):
+        try:
+            array = np.atleast_1d(np.asarray(value, dtype=np.float64))
+        except (TypeError, ValueError, OverflowError):
+            array = None
+    if array is not None and any(isinstance(v, bool) for v in np.ravel(np.asarray(value, object))):
+        array = None  # true/false are not gains
+    if array is None or array.ndim != 1 or array.shape[0] != size or not np.all(np.isfinite(array)):
+        raise FomcInputError(field, value, f"{size} finite numbers")
+    if np.any(np.abs(array) > high):
+        raise FomcInputError(field, value, f"{size} numbers of magnitude <= {high:g}")
+    if positive and np.any(array <= 0):
+        raise FomcInputError(field, value, "every entry > 0")
+    if nonnegative and np.any(array < 0):
+        raise FomcInputError(field, value, "every entry >= 0")
+    return tuple(float(v) for v in array)
+
+
+def check_number(
+    field: str,
+    value: Any,
+    *,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+) -> float:
+    """``value`` as a float in [low, high] (or (low, high] with ``low_open``); booleans, strings
+    and integers too large for a float are refused."""
+    number = math.nan
+    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.nan
+    below = number <= low if low_open else number < low
+    if not math.isfinite(number) or below or number > high:
+        bracket = "(" if low_open else "["
+        raise FomcInputError(field, value, f"a number in {bracket}{low:g}, {high:g}]")
+    return number
+
+
+def check_flag(field: str, value: Any) -> bool:
+    """``value`` as a bool: only true or false (a string such as "no" is not false)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise FomcInputError(field, value, "true or false")
+    return bool(value)
+
+
+@dataclass(frozen=True)
+class Context:
+    """What model-based controllers may know (the adaptive one reads none of it): the target
+    orbit (:class:`fomc.orbits.Orbit`), the order, the nominal theta and the known constants."""
+
+    orbit: Any
+    alpha: float
+    nominal_theta: tuple[float, ...]
+    constants: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Controller(ABC):
+    """Base of every controller's settings. Subclasses are frozen dataclasses too."""
+
+    name: ClassVar[str] = ""
+    needs_orbit: ClassVar[bool] = False
+
+    t_on: float | None = None
+    u_max: float | None = None
+
+    @classmethod
+    def state_names(cls, plant) -> tuple[str, ...]:
+        return ()
+
+    @classmethod
+    @abstractmethod
+    def blocks(cls, plant) -> list[tuple[str, int]]: ...
+
+    @classmethod
+    @abstractmethod
+    def build_law(cls, plant, loop) -> Callable: ...
+
+    @abstractmethod
+    def encode(self, plant, context) -> dict[str, Sequence[float]]: ...
+
+    def initial_extra(self, plant) -> tuple[float, ...]:
+        return ()
+
+    def check(self, plant, alpha: float | None = None) -> None:
+        """Validate the settings against the plant (sizes) and the order ``alpha`` (default the
+        plant's); raise :class:`FomcInputError`."""
+        if self.t_on is not None:
+            check_number(f"{self.name}.t_on", self.t_on, low=0.0)
+        if self.u_max is not None:
+            # 1e12: "no saturation" in any unit a plant of states up to 1e6 could use
+            check_number(f"{self.name}.u_max", self.u_max, low=0.0, low_open=True, high=1e12)
+
+    def settings(self) -> dict[str, Any]:
+        """The settings as plain data (for metrics.json and reports)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def resolved_settings(self, plant) -> dict[str, Any]:
+        """Every setting as the controller uses it on ``plant``, defaults filled in (the plant's
+        paper values and the like), as JSON-able data: tuples become lists. A setting that is
+        only known once the target orbit is (the linear controller's automatic gains) reads
+        "auto"."""
+        return {
+            key: list(value) if isinstance(value, tuple) else value
+            for key, value in self.settings().items()
+        }

@@ -1,0 +1,172 @@
+"""Linear state feedback on the error to an explicitly computed UPO, after Rahimi et al. (2012).
+
+    u = -K^T (x(t) - x*(t)) [/ g(t, x)]
+
+x*(t) is the harmonic-balance orbit (:mod:`fomc.orbits`), handed to the kernel as Fourier
+coefficients in the parameter row. Unlike the adaptive controller, it needs the orbit and the
+nominal model: that asymmetry is the paper's point.
+
+Gain rule (when ``gains`` is not given), from the frozen-time linearisation along the orbit with
+the nominal theta: the error obeys D^a e = A(t) e - b g_eff(t) K^T e, A(t) the companion matrix
+with last row a_i(t) = d(f + F^T theta)/dx_i at x*(t), g_eff = 1 with ``divide_by_g`` (default)
+or g(t, x*(t)). Take the target polynomial (lambda + bandwidth)^n = lambda^n + c_n lambda^(n-1) +
+... + c_1 and k_i = max(0, max_t (a_i(t) + c_i) / g_eff(t)): every frozen-time polynomial then has
+coefficients >= c_i. Matignon's criterion |arg(eig)| > a pi / 2 is then checked at every time of the
+orbit and its smallest margin reported (:func:`gain_rule`); with n = 2, positive coefficients make
+every frozen matrix Hurwitz, so the margin is at least pi/2 (1 - a) > 0.
+"""
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import taichi as ti
+
+from fomc.errors import FomcInputError
+from fomc.model import orbit_series as series
+from fomc.model.controllers.base import (
+    MAX_SETTING,
+    Controller,
+    check_flag,
+    check_number,
+    check_vector,
+)
+from fomc.model.plants.base import drift, evaluate_plant
+
+
+def linearisation(plant, orbit, t: np.ndarray, theta=None, constants=None) -> np.ndarray:
+    """(len(t), n): a_i(t) = d(f + F^T theta)/dx_i along the orbit (central differences)."""
+    states = orbit(t)
+    partials = np.empty((t.shape[0], plant.n))
+    for i in range(plant.n):
+        step = 1e-6 * np.maximum(1.0, np.abs(states[:, i]))
+        up, down = states.copy(), states.copy()
+        up[:, i] += step
+        down[:, i] -= step
+        partials[:, i] = (
+            drift(plant, t, up, theta, constants) - drift(plant, t, down, theta, constants)
+        ) / (2 * step)
+    return partials
+
+
+def gain_rule(
+    plant,
+    orbit,
+    *,
+    alpha: float,
+    bandwidth: float = 2.0,
+    divide_by_g: bool = True,
+    gains=None,
+    theta=None,
+    constants=None,
+) -> tuple[tuple[float, ...], float]:
+    """The gains (given, or by the rule of the module docstring) and the Matignon margin
+    min over the orbit of min |arg eig(A(t) - b g_eff K^T)| - a pi / 2 [rad]."""
+    t = np.linspace(0.0, orbit.period, 720, endpoint=False)
+    partials = linearisation(plant, orbit, t, theta, constants)
+    if divide_by_g:
+        g_eff = np.ones_like(t)
+    else:
+        g_eff = evaluate_plant(plant, t, orbit(t), constants)[2]
+    n = plant.n
+    target = [math.comb(n, i) * bandwidth ** (n - i) for i in range(n)]  # c_1 .. c_n
+    if gains is None:
+        gains = tuple(
+            float(max(0.0, np.max((partials[:, i] + target[i]) / g_eff))) for i in range(n)
+        )
+    margin = math.inf
+    for index in range(t.shape[0]):
+        matrix = np.zeros((n, n))
+        matrix[np.arange(n - 1), np.arange(1, n)] = 1.0
+        matrix[n - 1] = partials[index] - g_eff[index] * np.asarray(gains)
+        angles = np.abs(np.angle(np.linalg.eigvals(matrix)))
+        margin = min(margin, float(np.min(angles)) - alpha * math.pi / 2)
+    return tuple(gains), margin
+
+
+@dataclass(frozen=True)
+class Linear(Controller):
+    """``gains`` K (n entries >= 0) or None for the rule with ``bandwidth`` (> 0);
+    ``divide_by_g``: u = -K^T e / g(t, x). Needs the target orbit (``context.orbit``)."""
+
+    name: ClassVar[str] = "linear"
+    needs_orbit: ClassVar[bool] = True
+
+    gains: tuple[float, ...] | None = None
+    bandwidth: float = 2.0
+    divide_by_g: bool = True
+
+    def check(self, plant, alpha: float | None = None) -> None:
+        super().check(plant, alpha)
+        if self.gains is not None:
+            check_vector("linear.gains", self.gains, plant.n, nonnegative=True)
+        check_number("linear.bandwidth", self.bandwidth, low=0.0, low_open=True, high=MAX_SETTING)
+        check_flag("linear.divide_by_g", self.divide_by_g)
+
+    def resolved_settings(self, plant) -> dict:
+        """Every setting; ``gains`` "auto" when the gain rule sets them from the target orbit (the
+        gains used are known only then: :meth:`design`)."""
+        out = super().resolved_settings(plant)
+        if self.gains is None:
+            out["gains"] = "auto"
+        return out
+
+    @classmethod
+    def blocks(cls, plant) -> list[tuple[str, int]]:
+        return [("gains", plant.n), ("linear", 1), ("orbit", series.block_size(plant.n))]
+
+    def design(self, plant, context) -> tuple[tuple[float, ...], float]:
+        """(gains, Matignon margin) for the context's orbit, order and nominal model."""
+        return gain_rule(
+            plant,
+            context.orbit,
+            alpha=context.alpha,
+            bandwidth=self.bandwidth,
+            divide_by_g=self.divide_by_g,
+            gains=self.gains,
+            theta=context.nominal_theta,
+            constants=context.constants,
+        )
+
+    def encode(self, plant, context) -> dict:
+        if context is None or getattr(context, "orbit", None) is None:
+            raise FomcInputError(
+                "linear", "no orbit", "a target UPO (the linear controller needs it)"
+            )
+        gains, _ = self.design(plant, context)
+        return {
+            "gains": gains,
+            "linear": (1.0 if self.divide_by_g else 0.0,),
+            "orbit": series.encode(context.orbit, plant.n),
+        }
+
+    @classmethod
+    def build_law(cls, plant, loop) -> Callable:
+        n = plant.n
+        gains_at, at, orbit_at = (
+            loop.offsets["gains"],
+            loop.offsets["linear"],
+            loop.offsets["orbit"],
+        )
+        constants, _, _, _ = loop.readers()
+        gain = plant.gain
+        vector_x = ti.types.vector(n, ti.f64)
+        reference = series.series_function(n, orbit_at)
+
+        @ti.func
+        def law(t, y, traj, step, params: ti.template(), past: ti.template()):
+            x = vector_x(0.0)
+            for i in ti.static(range(n)):
+                x[i] = y[i]
+            target = reference(t, traj, params)
+            feedback = 0.0
+            for i in ti.static(range(n)):
+                feedback += params[traj, gains_at + i] * (x[i] - target[i])
+            u = -feedback
+            if params[traj, at] > 0.5:
+                u = u / gain(t, x, constants(traj, params))
+            return ti.Vector([u, ti.math.nan], dt=ti.f64)
+
+        return law

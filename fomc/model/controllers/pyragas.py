@@ -1,0 +1,71 @@
+"""Classical delayed feedback (Pyragas 1992): u = -K^T (x(t) - x(t - T)) [/ g(t, x)].
+
+Like the adaptive controller it needs only the period T; unlike it, it knows nothing of the model.
+On the exact UPO the delay error vanishes and so does u: the orbit is stabilised, not moved.
+"""
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import ClassVar
+
+import taichi as ti
+
+from fomc.model.controllers.base import Controller, check_flag, check_vector
+
+
+@dataclass(frozen=True)
+class Pyragas(Controller):
+    """``gains`` K (n entries, >= 0; default 0 on x1 and 1.0 on x_n); ``divide_by_g``: apply
+    u = -K^T e / g(t, x) so that the plant sees the force -K^T e."""
+
+    name: ClassVar[str] = "pyragas"
+
+    gains: tuple[float, ...] | None = None
+    divide_by_g: bool = True
+
+    def resolved_gains(self, plant) -> tuple[float, ...]:
+        if self.gains is not None:
+            return tuple(self.gains)
+        return (*(0.0,) * (plant.n - 1), 1.0)
+
+    def check(self, plant, alpha: float | None = None) -> None:
+        super().check(plant, alpha)
+        gains = self.gains if self.gains is not None else self.resolved_gains(plant)
+        check_vector("pyragas.gains", gains, plant.n, nonnegative=True)
+        check_flag("pyragas.divide_by_g", self.divide_by_g)
+
+    def resolved_settings(self, plant) -> dict:
+        """Every setting, the default gains filled in."""
+        return {**super().resolved_settings(plant), "gains": list(self.resolved_gains(plant))}
+
+    @classmethod
+    def blocks(cls, plant) -> list[tuple[str, int]]:
+        return [("gains", plant.n), ("pyragas", 1)]
+
+    def encode(self, plant, context) -> dict:
+        return {"gains": self.resolved_gains(plant), "pyragas": (1.0 if self.divide_by_g else 0.0,)}
+
+    @classmethod
+    def build_law(cls, plant, loop) -> Callable:
+        n = plant.n
+        gains_at, flag_at = loop.offsets["gains"], loop.offsets["pyragas"]
+        constants, delay, delayed, _ = loop.readers()
+        gain = plant.gain
+        vector_x = ti.types.vector(n, ti.f64)
+
+        @ti.func
+        def law(t, y, traj, step, params: ti.template(), past: ti.template()):
+            delay_steps, _period = delay(traj, params)
+            x = vector_x(0.0)
+            feedback = 0.0
+            for i in ti.static(range(n)):
+                x[i] = y[i]
+                feedback += params[traj, gains_at + i] * (
+                    y[i] - delayed(past, traj, step, delay_steps, i)
+                )
+            u = -feedback
+            if params[traj, flag_at] > 0.5:
+                u = u / gain(t, x, constants(traj, params))
+            return ti.Vector([u, ti.math.nan], dt=ti.f64)
+
+        return law

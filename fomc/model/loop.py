@@ -1,0 +1,379 @@
+"""Plant + controller + disturbance -> one commensurate Caputo system the engine marches.
+
+State vector (one trajectory): ``[x_1..x_n, controller states...]``; aux signals recorded on the
+grid: ``[u, S]`` (u is the applied control after gating and saturation, S the sliding variable or
+NaN for controllers without one). The parameter row holds, in order: the plant's true theta (m),
+its known constants, the disturbance block, the loop block ``[delay_steps, T, t_on, u_max]``
+and the controller's blocks (:class:`LoopLayout` records where each starts).
+
+    D^a x_i = x_{i+1},   D^a x_n = f(t,x) + F(t,x)^T theta + d(t) + g(t,x) u(t)
+    u(t) = [t >= t_on] sat_{u_max}(law(t, x, x(t - T), ...)), controller states gated alike.
+
+Gating the controller's right-hand sides by [t >= t_on] is exactly the integrals and adaptation laws
+with lower terminal t_on, while the plant keeps its memory from 0 (NOTES.md). The delay is a whole
+number of steps: ``delay_steps = round(T / dt)`` and the step actually used is ``T / delay_steps``
+(:func:`adjusted_step`).
+"""
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import taichi as ti
+
+from fomc.engine.problem import FractionalProblem, past_value
+from fomc.grid import adjusted_step  # (also re-exported: callers import it from here)
+from fomc.metrics import in_kernel as loop_metrics
+from fomc.model import disturbance as disturbance_module
+from fomc.model import orbit_series as series
+from fomc.model.controllers.base import Controller
+from fomc.model.plants.base import Plant
+
+U_CHANNEL, S_CHANNEL = 0, 1
+NO_SATURATION = -1.0
+
+
+def switch_on_time(settings: Controller, plant: Plant, period: float) -> float:
+    """``settings.t_on``, or the paper's default ``t_on_periods`` (4) periods T."""
+    if settings.t_on is not None:
+        return float(settings.t_on)
+    return plant.paper.get("t_on_periods", 4) * period
+
+
+@dataclass
+class LoopLayout:
+    """Columns of the parameter row and the Taichi readers a control law builds on."""
+
+    plant: Plant
+    n_extra: int
+    offsets: dict[str, int] = field(default_factory=dict)
+    sizes: dict[str, int] = field(default_factory=dict)
+    width: int = 0
+
+    def add(self, name: str, size: int) -> int:
+        self.offsets[name] = self.width
+        self.sizes[name] = size
+        self.width += size
+        return self.offsets[name]
+
+    @property
+    def n_state(self) -> int:
+        return self.plant.n + self.n_extra
+
+    def row(self, values: dict[str, object]) -> np.ndarray:
+        row = np.zeros(self.width)
+        for name, offset in self.offsets.items():
+            block = np.atleast_1d(np.asarray(values[name], dtype=np.float64))
+            if block.shape != (self.sizes[name],):
+                raise ValueError(f"block {name}: {block.shape}, expected ({self.sizes[name]},)")
+            row[offset : offset + self.sizes[name]] = block
+        return row
+
+    # Taichi readers, specialised to this layout (offsets are compile-time constants).
+    def readers(self) -> tuple[Callable, Callable, Callable, Callable]:
+        """``(constants, delay, delayed, delayed_input)`` as ``ti.func``s:
+
+        - ``constants(traj, params) -> ti.Vector(n_c)``: the plant's known constants;
+        - ``delay(traj, params) -> (delay_steps: i32, T: f64)``;
+        - ``delayed(past, traj, step, delay_steps, channel) -> f64``: a state channel at t - T
+          (channels before 0 read the initial value, NOTES.md: theta_hat(t - T) = theta_hat(0));
+        - ``delayed_input(past, traj, step, delay_steps) -> f64``: the applied u(t - T), zero
+          before t_on + T.
+        """
+        n_c = len(self.plant.constants)
+        constants_at = self.offsets["constants"]
+        loop_at = self.offsets["loop"]
+        u_channel = self.n_state + U_CHANNEL
+        vector_c = ti.types.vector(max(n_c, 1), ti.f64)
+
+        @ti.func
+        def constants(traj, params: ti.template()):
+            c = vector_c(0.0)
+            for i in ti.static(range(n_c)):
+                c[i] = params[traj, constants_at + i]
+            return c
+
+        @ti.func
+        def delay(traj, params: ti.template()):
+            return ti.i32(params[traj, loop_at]), params[traj, loop_at + 1]
+
+        @ti.func
+        def delayed(past: ti.template(), traj, step, delay_steps, channel: ti.template()):
+            return past_value(past, traj, channel, step - delay_steps)
+
+        @ti.func
+        def delayed_input(past: ti.template(), traj, step, delay_steps):
+            return past_value(past, traj, u_channel, step - delay_steps)
+
+        return constants, delay, delayed, delayed_input
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """A compiled-once closed loop: the engine problem and the layout of its parameter rows."""
+
+    plant: Plant
+    controller: type[Controller]
+    period: float
+    problem: FractionalProblem
+    layout: LoopLayout
+
+    def params_row(
+        self,
+        settings: Controller,
+        *,
+        theta,
+        constants,
+        disturbance,
+        dt: float,
+        context=None,
+        metrics: list | None = None,
+        reference=None,
+    ) -> np.ndarray:
+        """One trajectory's parameter row. ``dt`` must already be the adjusted step. A loop that
+        observes metrics needs ``metrics`` (:func:`fomc.metrics.in_kernel.block`) and optionally the
+        ``reference`` orbit of the tracking error."""
+        _, delay_steps = adjusted_step(self.period, dt)  # round(T / dt): T on the grid
+        t_on = switch_on_time(settings, self.plant, self.period)
+        u_max = NO_SATURATION if settings.u_max is None else settings.u_max
+        values = {
+            "theta": theta,
+            "constants": constants,
+            "disturbance": disturbance.row(),
+            "loop": (delay_steps, delay_steps * dt, t_on, u_max),
+        }
+        values.update(settings.encode(self.plant, context))
+        if "metrics" in self.layout.offsets:
+            if metrics is None:
+                raise ValueError("this loop observes metrics: give metrics=loop_metrics.block(...)")
+            values["metrics"] = metrics
+            values["reference"] = series.encode(reference, self.plant.n)
+        return self.layout.row(values)
+
+    def columns(self, name: str) -> slice:
+        """Where block ``name`` sits in the parameter row."""
+        start = self.layout.offsets[name]
+        return slice(start, start + self.layout.sizes[name])
+
+    def initial_state(self, settings: Controller, x0) -> np.ndarray:
+        return np.array([*np.asarray(x0, dtype=np.float64), *settings.initial_extra(self.plant)])
+
+
+_loops: dict[tuple[str, str, float], ClosedLoop] = {}
+
+
+def closed_loop(
+    plant: Plant,
+    controller: type[Controller],
+    period: float | None = None,
+    observe_metrics: bool = False,
+) -> ClosedLoop:
+    """The closed loop of ``plant`` under ``controller`` with UPO period ``period`` (default the
+    plant's), built once per (plant, controller, period, observe_metrics): the period sizes the
+    history ring; ``observe_metrics`` adds the in-kernel metrics of
+    :mod:`fomc.metrics.in_kernel`."""
+    period = float(plant.period if period is None else period)
+    key = (plant.name, controller.name, period, observe_metrics)
+    if key not in _loops:
+        _loops[key] = _build(plant, controller, period, observe_metrics)
+    return _loops[key]
+
+
+def _build(
+    plant: Plant, controller: type[Controller], period: float, observe_metrics: bool
+) -> ClosedLoop:
+    n, m = plant.n, plant.m
+    extra_names = controller.state_names(plant)
+    n_extra = len(extra_names)
+    layout = LoopLayout(plant=plant, n_extra=n_extra)
+    theta_at = layout.add("theta", m)
+    layout.add("constants", len(plant.constants))
+    disturbance_at = layout.add("disturbance", disturbance_module.BLOCK_SIZE)
+    loop_at = layout.add("loop", 4)
+    for name, size in controller.blocks(plant):
+        layout.add(name, size)
+    observe = None
+    if observe_metrics:
+        metrics_at = layout.add("metrics", loop_metrics.BLOCK_SIZE)
+        reference_at = layout.add("reference", series.block_size(n))
+        observe = loop_metrics.build_observer(n, n + n_extra, loop_at, metrics_at, reference_at)
+
+    n_total = n + n_extra
+    vector_total = ti.types.vector(n_total, ti.f64)
+    vector_x = ti.types.vector(n, ti.f64)
+    vector_theta = ti.types.vector(m, ti.f64)
+    constants, _, _, _ = layout.readers()
+    law = controller.build_law(plant, layout)
+    disturbance = disturbance_module.disturbance_function(disturbance_at)
+    known, regressor, gain, admissible = plant.known, plant.regressor, plant.gain, plant.admissible
+    has_admissible = admissible is not None
+
+    @ti.func
+    def applied(t, y, traj, step, params: ti.template(), past: ti.template()):
+        """[u, S, D^a extras] with u gated on t >= t_on and saturated, extras gated."""
+        out = law(t, y, traj, step, params, past)
+        if t < params[traj, loop_at + 2]:
+            out[0] = 0.0
+            for j in ti.static(range(n_extra)):
+                out[2 + j] = 0.0
+        u_max = params[traj, loop_at + 3]
+        if u_max > 0.0:
+            out[0] = ti.min(ti.max(out[0], -u_max), u_max)
+        return out
+
+    @ti.func
+    def rhs(t, y, traj, step, params: ti.template(), past: ti.template()):
+        x = vector_x(0.0)
+        for i in ti.static(range(n)):
+            x[i] = y[i]
+        theta = vector_theta(0.0)
+        for j in ti.static(range(m)):
+            theta[j] = params[traj, theta_at + j]
+        c = constants(traj, params)
+        control = applied(t, y, traj, step, params, past)
+        result = vector_total(0.0)
+        for i in ti.static(range(n - 1)):
+            result[i] = y[i + 1]
+        result[n - 1] = (
+            known(t, x, c)
+            + regressor(t, x, c).dot(theta)
+            + disturbance(t, traj, params)
+            + gain(t, x, c) * control[0]
+        )
+        for j in ti.static(range(n_extra)):
+            result[n + j] = control[2 + j]
+        return result
+
+    @ti.func
+    def aux(t, y, traj, step, params: ti.template(), past: ti.template()):
+        control = applied(t, y, traj, step, params, past)
+        return ti.Vector([control[0], control[1]], dt=ti.f64)
+
+    state_check = None
+    if has_admissible:
+
+        @ti.func
+        def state_check(t, y, traj, params: ti.template()) -> ti.i32:
+            x = vector_x(0.0)
+            for i in ti.static(range(n)):
+                x[i] = y[i]
+            return admissible(x)
+
+    problem = FractionalProblem(
+        name=f"{plant.name}+{controller.name}",
+        n_state=n_total,
+        n_params=layout.width,
+        rhs=rhs,
+        state_names=(*plant.state_names, *extra_names),
+        param_names=tuple(
+            f"{name}[{i}]" for name in layout.offsets for i in range(layout.sizes[name])
+        ),
+        max_delay=period,
+        n_aux=2,
+        aux=aux,
+        aux_names=("u", "S"),
+        state_check=state_check,
+        observe=observe,
+        observed_initial=loop_metrics.INITIAL if observe_metrics else (),
+        observed_names=loop_metrics.NAMES if observe_metrics else (),
+        description=f"{plant.description}, controller {controller.name}",
+    )
+    return ClosedLoop(
+        plant=plant, controller=controller, period=period, problem=problem, layout=layout
+    )
+
+
+def run_loop(
+    plant: Plant,
+    settings: Controller | Sequence[Controller],
+    *,
+    initial_states,
+    alpha: float,
+    dt: float,
+    t_end: float,
+    theta=None,
+    constants=None,
+    disturbances=None,
+    period: float | None = None,
+    context=None,
+    save_every: int = 1,
+    state_bound: float = 1e6,
+    memory="full",
+    metrics: "loop_metrics.MetricSettings | None" = None,
+    reference=None,
+    arch: str | None = None,
+):
+    """March B closed loops of ``plant`` from t = 0 in one engine call; returns the Solution.
+
+    ``settings``: one controller's settings for all, or B of them (one class). ``initial_states``:
+    (B, n) plant states x(0) (controller states start from the settings). ``theta``: (m,) or
+    (B, m) true parameters (default nominal); ``constants``: (n_c,) or (B, n_c) known constants
+    (default the plant's); ``disturbances``: one :class:`~fomc.model.disturbance.Disturbance`, a
+    list of B, or None (no disturbance). ``dt`` must be the adjusted step (:func:`adjusted_step`).
+    ``memory``: the engine's memory strategy (``"full"``, ``{"kind": "compressed", "tolerance":
+    1e-10}``, ...; see :func:`fomc.engine.memory_strategy`). ``disturbances`` may also be a
+    (B, block) array of :meth:`~fomc.model.disturbance.Disturbance.row` rows.
+    ``metrics``: compute the metrics of :mod:`fomc.metrics.in_kernel` in the kernel
+    (``Solution.observed``; :func:`fomc.metrics.in_kernel.summarize` turns them into a table), with
+    ``reference`` (an orbit, or None) for the tracking error, or a list of B of them (each
+    trajectory's own; None where it has none).
+    """
+    from fomc.engine import solve
+    from fomc.engine.pece import validate_grid
+
+    x0 = np.atleast_2d(np.asarray(initial_states, dtype=np.float64))
+    batch = x0.shape[0]
+    each = list(settings) if isinstance(settings, Sequence) else [settings] * batch
+    if len(each) != batch or len({type(s) for s in each}) != 1:
+        raise ValueError(f"settings: one controller class, 1 or {batch} settings")
+    loop = closed_loop(plant, type(each[0]), period, observe_metrics=metrics is not None)
+    n_steps = validate_grid(alpha, dt, t_end)
+
+    def rows_of(value, default, width):
+        value = default if value is None else value
+        return np.broadcast_to(np.asarray(value, dtype=np.float64), (batch, width))
+
+    # one reference for all, or one per trajectory (a list, None where there is none)
+    per_row = isinstance(reference, (list, tuple))
+    shared = None if per_row else reference
+    # the controller's blocks (a gain design for the linear law) once per distinct settings
+    templates = {}
+    for unique in dict.fromkeys(each):
+        unique.check(plant, alpha)
+        block = None
+        if metrics is not None:
+            t_on = switch_on_time(unique, plant, loop.period)
+            block = loop_metrics.block(metrics, t_on=t_on, dt=dt, n_steps=n_steps, reference=shared)
+        templates[unique] = loop.params_row(
+            unique, theta=plant.theta, constants=plant.constants,
+            disturbance=disturbance_module.Disturbance(), dt=dt, context=context, metrics=block,
+            reference=shared,
+        )  # fmt: skip
+    rows = np.stack([templates[s] for s in each])
+    rows[:, loop.columns("theta")] = rows_of(theta, plant.theta, plant.m)
+    rows[:, loop.columns("constants")] = rows_of(constants, plant.constants, len(plant.constants))
+    if disturbances is None or isinstance(disturbances, disturbance_module.Disturbance):
+        disturbances = [disturbances or disturbance_module.Disturbance()] * batch
+    if not isinstance(disturbances, np.ndarray):
+        disturbances = np.array([d.row() for d in disturbances])
+    rows[:, loop.columns("disturbance")] = disturbances
+    if per_row and metrics is not None:
+        if len(reference) != batch:
+            raise ValueError(f"reference: one orbit (or None) per trajectory, {batch}")
+        flag = loop.columns("metrics").start + 3
+        for b, orbit in enumerate(reference):
+            rows[b, loop.columns("reference")] = series.encode(orbit, plant.n)
+            rows[b, flag] = 0.0 if orbit is None else 1.0
+    initial = np.stack([loop.initial_state(each[b], x0[b]) for b in range(batch)])
+    return solve(
+        loop.problem,
+        initial,
+        rows,
+        alpha=alpha,
+        dt=dt,
+        t_end=t_end,
+        save_every=save_every,
+        state_bound=state_bound,
+        memory=memory,
+        arch=arch,
+    )

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from fomc.report import figures
+from fomc.plots import report as figures
 from fomc.report.render import build
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -64,6 +64,17 @@ class Disturbance:
             row[1 + 3 * index : 4 + 3 * index] = tone
         return row
 
+    @classmethod
+    def from_row(cls, row) -> "Disturbance":
+        """The disturbance whose :meth:`row` is ``row`` (tones of amplitude 0 dropped)."""
+        row = np.asarray(row, dtype=np.float64)
+        tones = tuple(
+            tuple(float(v) for v in row[1 + 3 * k : 4 + 3 * k])
+            for k in range(MAX_TONES)
+            if row[1 + 3 * k] != 0.0
+        )
+        return cls(bias=float(row[0]), tones=tones)
+
     def __call__(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
         value = np.full_like(t, self.bias)

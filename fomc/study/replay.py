@@ -9,7 +9,7 @@ from pathlib import Path
 
 from fomc.apps.simulate import SimulationConfig
 from fomc.errors import FomcInputError
-from fomc.model.disturbance import MAX_TONES, Disturbance
+from fomc.model.disturbance import Disturbance
 from fomc.study.config import study_from_mapping
 from fomc.study.sampling import sample
 from fomc.study.store import MANIFEST, StoreError, read_manifest
@@ -31,12 +31,6 @@ def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -
     if controller not in chosen.controllers:
         raise FomcInputError("--controller", controller, ", ".join(chosen.controllers))
     scenario = sample(study.seed, chosen, [trajectory])
-    row = scenario.disturbance[0]
-    tones = tuple(
-        tuple(float(v) for v in row[1 + 3 * k : 4 + 3 * k])
-        for k in range(MAX_TONES)
-        if row[1 + 3 * k] != 0.0
-    )
     return SimulationConfig(
         system=chosen.system,
         scenario=chosen.scenario,
@@ -46,7 +40,7 @@ def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -
         constants=chosen.constants,
         theta=tuple(scenario.theta[0]),
         initial_state=tuple(scenario.initial_state[0]),
-        disturbance=Disturbance(bias=float(row[0]), tones=tones),
+        disturbance=Disturbance.from_row(scenario.disturbance[0]),
         dt=chosen.dt,
         t_end=chosen.t_end,
         tolerance=chosen.tolerance,

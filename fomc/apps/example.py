@@ -48,9 +48,9 @@ def check_example(*, batch: int, t_end: float, alpha: float, dt: float, spread: 
     """Refuse inputs :func:`run_example` cannot run, as a FomcInputError naming the argument and
     its range (a study's bounds, :mod:`fomc.study.config`: the order, the steps of the horizon,
     the rows kept and the full memory's size). Starts no Taichi."""
+    from fomc import validate as limits
     from fomc.grid import step_count
-    from fomc.model.controllers.base import check_number
-    from fomc.study import config as limits
+    from fomc.validate import check_number
 
     problem = get_problem("duffing_open_loop")
     if isinstance(batch, bool) or not isinstance(batch, int) or not 1 <= batch <= \

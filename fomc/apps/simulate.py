@@ -175,11 +175,11 @@ def check_config(config: SimulationConfig) -> None:
 
 
 def _inputs(config: SimulationConfig) -> _Inputs:
+    from fomc import validate as limits
     from fomc.grid import step_count
-    from fomc.model.controllers.base import check_number, check_vector
     from fomc.model.plants.base import named_values
     from fomc.orbits.search import parse_orbit_rule
-    from fomc.study import config as limits  # the bounds of a study, the same here
+    from fomc.validate import check_number, check_vector
 
     plant = get_plant(config.system)
     scenario = plant.scenario(config.scenario)

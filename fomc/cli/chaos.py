@@ -130,9 +130,9 @@ def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, ar
     """The run's sizes within a study's bounds (:mod:`fomc.study.config`): the order, the
     forcing frequency, the steps of a forcing period and of each horizon, the state bound, the
     sweep's values. Raises a FomcInputError naming the option."""
+    from fomc import validate as limits
     from fomc.cli.checks import integer, number
     from fomc.grid import step_count
-    from fomc.study import config as limits
 
     number("--alpha", alpha, low=limits.MIN_ALPHA, high=1.0)
     for name, value in (*constants.items(), *theta.items()):

@@ -43,6 +43,20 @@ from typing import Any
 
 from fomc.errors import FomcInputError, shown
 from fomc.grid import step_count
+from fomc.validate import (  # noqa: F401  (the shared bounds, also read as config.NAME)
+    FORCING_RANGE,
+    MAX_CHUNK_BYTES,
+    MAX_FORCING_PERIODS,
+    MAX_FULL_MEMORY_STEPS,
+    MAX_SECONDS,
+    MAX_SERIES_ROWS,
+    MAX_STATE,
+    MAX_STEPS,
+    MAX_STEPS_PER_PERIOD,
+    MAX_TRAJECTORIES,
+    MIN_ALPHA,
+    check_steps,
+)
 
 #: The layout version of :meth:`Study.resolved` (for manifests): raise it when a key changes.
 RESOLVED_FORMAT = 1
@@ -50,7 +64,6 @@ TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", 
 #: Tables that apply to the whole study: a sweep cannot vary them per cell.
 STUDY_WIDE = ("study", "engine", "sweep")
 DISTRIBUTIONS = ("uniform", "normal")
-MAX_TRAJECTORIES = 10_000_000
 #: The most cells a sweep may have: each cell is validated (and later searched for orbits) on
 #: its own; 1000 cells validate in well under a second.
 MAX_CELLS = 1000
@@ -62,47 +75,6 @@ MAX_FILE_BYTES = 256 * 1024
 MAX_DEPTH = 8
 #: Values (table entries and list items, all levels) a study may hold.
 MAX_VALUES = 20_000
-#: Steps of dt per trajectory: 400 times the paper's horizon. The compressed memory's weight fit
-#: checks every step of the horizon: ~1 s per 1e6 steps, measured (2 minutes at 1e8).
-MAX_STEPS = 10_000_000
-#: Steps of dt with full memory: each step sums the whole past, so a trajectory of N steps costs
-#: N^2 / 2 history terms per state (5e11 at 1e6 steps, against 5e7 for the compressed memory's
-#: ~50 terms a step); past this, only compressed memory is accepted.
-MAX_FULL_MEMORY_STEPS = 1_000_000
-
-
-def check_steps(field: str, given: object, steps: int, dt: float, *, full_memory: bool) -> None:
-    """Refuse a horizon of more than :data:`MAX_STEPS` steps of ``dt`` (more than
-    :data:`MAX_FULL_MEMORY_STEPS` with full memory), naming ``field`` (the option or dotted path
-    that set the horizon). ``steps``: :func:`fomc.grid.step_count` of the horizon."""
-    if steps > MAX_STEPS:
-        raise FomcInputError(field, given, f"at most {MAX_STEPS:.0e} steps of dt = {dt:.6g} s "
-                             f"(t_end <= {MAX_STEPS * dt:.6g} s)")  # fmt: skip
-    if full_memory and steps > MAX_FULL_MEMORY_STEPS:
-        raise FomcInputError(
-            field, given, f"at most {MAX_FULL_MEMORY_STEPS:.0e} steps of dt = {dt:.6g} s with full "
-            f"memory (t_end <= {MAX_FULL_MEMORY_STEPS * dt:.6g} s; its cost grows as the square of "
-            "the steps), or compressed memory",
-        )  # fmt: skip
-
-
-#: Steps per UPO period (T / dt): the orbit search keeps every step of 16 periods of open loop.
-MAX_STEPS_PER_PERIOD = 100_000
-#: The lowest order: as alpha -> 0 the Caputo derivative tends to x - x(0), no longer a dynamics;
-#: the compressed memory's fit fails below about 0.003 at tolerance 1e-13 (measured).
-MIN_ALPHA = 0.01
-#: Rows of the decimated time series (time points x series trajectories x controllers x cells).
-MAX_SERIES_ROWS = 10_000_000
-#: The engine's state bound (:func:`fomc.model.loop.run_loop`'s ``state_bound``): a state beyond
-#: it stops a trajectory as OUT_OF_BOUNDS. Initial states, disturbance levels and tolerances are
-#: bounded by it: a larger value stops every trajectory at its first step.
-MAX_STATE = 1e6
-#: Forcing angular frequencies [rad/s]: three orders of magnitude either side of the paper's (1
-#: and 25 rad/s); beyond them the period follows to below a millisecond or above an hour.
-FORCING_RANGE = (1e-3, 1e3)
-#: A UPO period holds at most this many forcing periods: the orbit search starts the stability
-#: check at every forcing phase in T (one start per forcing period), per orbit found.
-MAX_FORCING_PERIODS = 100
 #: Longest study name (it names the results folder) and description.
 MAX_NAME = 100
 MAX_DESCRIPTION = 10_000
@@ -473,8 +445,7 @@ def _range_text(low, high, low_open) -> str:
 
 
 _TIME = re.compile(r"\s*([0-9]{0,20}\.?[0-9]{1,20}(?:[eE][-+]?[0-9]{1,4})?)\s*T\s*")
-#: The longest time [s] any setting may name before the step-count rules apply: about 30 years.
-MAX_SECONDS = 1e9
+
 
 
 def _time(check: _Checker, value: Any, path: str, period: float, low: float = 0.0) -> float:
@@ -962,8 +933,6 @@ def study_from_mapping(data: Any) -> Study:
 
 #: Rows (trajectory x controller, all cells) a study's table may have: ~200 bytes each, so 20 GB.
 MAX_ROWS = 100_000_000
-#: What one chunk's full memory may take: every past right-hand side of every state (8 bytes).
-MAX_CHUNK_BYTES = 16 * 2**30
 #: Chunk files a study may have (each is a file, a line of the manifest and a kernel launch per
 #: controller): 1000 cells of 1 trajectory (1000 chunks) ran in 47 s, but 5e7 rows in chunks of
 #: 1 would be 5e7 files and a manifest of 1.5 GB before the first result.

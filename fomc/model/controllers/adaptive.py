@@ -26,13 +26,8 @@ import numpy as np
 import taichi as ti
 
 from fomc.errors import FomcInputError
-from fomc.model.controllers.base import (
-    MAX_SETTING,
-    Controller,
-    check_flag,
-    check_number,
-    check_vector,
-)
+from fomc.model.controllers.base import Controller
+from fomc.validate import MAX_SETTING, check_flag, check_number, check_vector
 
 SWITCHING = {"sgn": 0, "sat": 1, "tanh": 2}
 

@@ -16,80 +16,12 @@ A controller class provides, for a given plant:
 Settings common to all: ``t_on`` [s] (None: the paper's 4 T) and ``u_max`` (None: no saturation).
 """
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
-import numpy as np
-
-from fomc.errors import FomcInputError
-
-#: The largest gain, rate or bound a controller setting may have. Physically: the explicit PECE
-#: step is stable for a stiffness of about 1 / h^a (h^a ~ 0.005 at the default step), so a gain of
-#: 1e6 already makes a trajectory diverge in its first steps; beyond it only overflow is new.
-MAX_SETTING = 1e6
-
-
-def check_vector(
-    field: str,
-    value: Any,
-    size: int,
-    *,
-    positive: bool = False,
-    nonnegative: bool = False,
-    high: float = MAX_SETTING,
-) -> tuple[float, ...]:
-    """``value`` as a tuple of ``size`` finite floats with |entry| <= ``high``; names ``field`` in
-    the error otherwise (never raises anything else, whatever ``value`` is)."""
-    array = None
-    if value is not None and not isinstance(value, (bool, str, bytes, dict)):
-        try:
-            array = np.atleast_1d(np.asarray(value, dtype=np.float64))
-        except (TypeError, ValueError, OverflowError):
-            array = None
-    if array is not None and any(isinstance(v, bool) for v in np.ravel(np.asarray(value, object))):
-        array = None  # true/false are not gains
-    if array is None or array.ndim != 1 or array.shape[0] != size or not np.all(np.isfinite(array)):
-        raise FomcInputError(field, value, f"{size} finite numbers")
-    if np.any(np.abs(array) > high):
-        raise FomcInputError(field, value, f"{size} numbers of magnitude <= {high:g}")
-    if positive and np.any(array <= 0):
-        raise FomcInputError(field, value, "every entry > 0")
-    if nonnegative and np.any(array < 0):
-        raise FomcInputError(field, value, "every entry >= 0")
-    return tuple(float(v) for v in array)
-
-
-def check_number(
-    field: str,
-    value: Any,
-    *,
-    low: float = -math.inf,
-    high: float = math.inf,
-    low_open: bool = False,
-) -> float:
-    """``value`` as a float in [low, high] (or (low, high] with ``low_open``); booleans, strings
-    and integers too large for a float are refused."""
-    number = math.nan
-    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
-        try:
-            number = float(value)
-        except OverflowError:
-            number = math.nan
-    below = number <= low if low_open else number < low
-    if not math.isfinite(number) or below or number > high:
-        bracket = "(" if low_open else "["
-        raise FomcInputError(field, value, f"a number in {bracket}{low:g}, {high:g}]")
-    return number
-
-
-def check_flag(field: str, value: Any) -> bool:
-    """``value`` as a bool: only true or false (a string such as "no" is not false)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise FomcInputError(field, value, "true or false")
-    return bool(value)
+from fomc.validate import check_number
 
 
 @dataclass(frozen=True)

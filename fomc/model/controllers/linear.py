@@ -26,14 +26,9 @@ import taichi as ti
 
 from fomc.errors import FomcInputError
 from fomc.model import orbit_series as series
-from fomc.model.controllers.base import (
-    MAX_SETTING,
-    Controller,
-    check_flag,
-    check_number,
-    check_vector,
-)
+from fomc.model.controllers.base import Controller
 from fomc.model.plants.base import drift, evaluate_plant
+from fomc.validate import MAX_SETTING, check_flag, check_number, check_vector
 
 
 def linearisation(plant, orbit, t: np.ndarray, theta=None, constants=None) -> np.ndarray:

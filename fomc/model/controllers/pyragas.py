@@ -10,7 +10,8 @@ from typing import ClassVar
 
 import taichi as ti
 
-from fomc.model.controllers.base import Controller, check_flag, check_vector
+from fomc.model.controllers.base import Controller
+from fomc.validate import check_flag, check_vector
 
 
 @dataclass(frozen=True)

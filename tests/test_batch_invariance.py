@@ -131,12 +131,13 @@ def test_in_kernel_metrics_with_per_row_references_do_not_depend_on_the_batch():
     )  # fmt: skip
     own[2] = None  # a row without a reference, between rows with one
     settings = loop_metrics.MetricSettings(0.05, delay_steps)
-    together = run_loop(plant, Linear(), metrics=settings, reference=own, **inputs)
+    together = run_loop(plant, Linear(), observe=loop_metrics.LoopMetrics(settings, own), **inputs)
     for b in range(4):
         row = {
             **inputs, "initial_states": inputs["initial_states"][b : b + 1],
             "theta": inputs["theta"][b : b + 1], "disturbances": inputs["disturbances"][b : b + 1],
         }  # fmt: skip
-        alone = run_loop(plant, Linear(), metrics=settings, reference=[own[b]], **row)
+        observe = loop_metrics.LoopMetrics(settings, [own[b]])
+        alone = run_loop(plant, Linear(), observe=observe, **row)
         assert same_bits(alone.observed[0], together.observed[b]), b
     assert np.unique(together.observed[:, loop_metrics.NAMES.index("steady_tracking_sq")]).size == 4

@@ -43,7 +43,8 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
     plant, period, delay_steps, orbit, inputs = setup
     settings = controller(t_on=3 * period)
     metric_settings = loop_metrics.MetricSettings(tolerance, STEADY_PERIODS * delay_steps)
-    run = run_loop(plant, settings, metrics=metric_settings, reference=orbit, **inputs)
+    observe = loop_metrics.LoopMetrics(metric_settings, orbit)
+    run = run_loop(plant, settings, observe=observe, **inputs)
     assert run.ok.all()
     t_on = switch_on_time(settings, plant, period)
     online = loop_metrics.summarize(
@@ -87,10 +88,8 @@ def test_observing_changes_no_state(setup):
     plant, period, delay_steps, orbit, inputs = setup
     settings = Adaptive()
     plain = run_loop(plant, settings, **inputs)
-    observed = run_loop(
-        plant, settings, metrics=loop_metrics.MetricSettings(0.05, delay_steps), reference=orbit,
-        **inputs,
-    )  # fmt: skip
+    observe = loop_metrics.LoopMetrics(loop_metrics.MetricSettings(0.05, delay_steps), orbit)
+    observed = run_loop(plant, settings, observe=observe, **inputs)
     assert same_bits(plain.y, observed.y)
     assert observed.observed.shape == (plain.batch, len(loop_metrics.NAMES))
 
@@ -101,10 +100,8 @@ def test_a_diverging_trajectory_is_a_row_with_its_status(setup):
     theta[1, 1] = -1.0  # x1^3 with the wrong sign: escapes to infinity
     changed = {**inputs, "theta": theta, "initial_states": inputs["initial_states"][:3]}
     changed["disturbances"] = None
-    run = run_loop(
-        plant, Linear(), metrics=loop_metrics.MetricSettings(0.05, delay_steps), reference=orbit,
-        state_bound=1e3, **changed,
-    )  # fmt: skip
+    observe = loop_metrics.LoopMetrics(loop_metrics.MetricSettings(0.05, delay_steps), orbit)
+    run = run_loop(plant, Linear(), observe=observe, state_bound=1e3, **changed)
     assert list(run.status) == [Status.OK, Status.OUT_OF_BOUNDS, Status.OK]
     t_on = switch_on_time(Linear(), plant, period)
     online = loop_metrics.summarize(
@@ -138,10 +135,8 @@ def test_the_steady_window_ends_on_the_engines_last_step(setup):
     t_end = (30 * delay_steps + 0.6) * dt
     assert step_count(t_end, dt) == 30 * delay_steps != round(t_end / dt)
     steady_steps = 2 * delay_steps
-    run = run_loop(
-        plant, Linear(), metrics=loop_metrics.MetricSettings(0.05, steady_steps),
-        reference=orbit, **{**inputs, "t_end": t_end},
-    )  # fmt: skip
+    observe = loop_metrics.LoopMetrics(loop_metrics.MetricSettings(0.05, steady_steps), orbit)
+    run = run_loop(plant, Linear(), observe=observe, **{**inputs, "t_end": t_end})
     assert run.n_steps == step_count(t_end, dt) and run.t.shape == (run.n_steps + 1,)
     counts = run.observed[:, loop_metrics.NAMES.index("steady_count")]
     assert (counts == steady_steps).all()

@@ -133,7 +133,9 @@ def _study_rates(setup: _Setup, n_steps: int, batch: int, memory) -> dict:
     ).target  # fmt: skip
     context = Context(orbit=orbit, alpha=plant.alpha, nominal_theta=plant.theta,
                       constants=plant.constants)  # fmt: skip
-    settings = loop_metrics.MetricSettings(0.05, 3 * round(setup.period / setup.dt))
+    observe = loop_metrics.LoopMetrics(
+        loop_metrics.MetricSettings(0.05, 3 * round(setup.period / setup.dt)), orbit
+    )
     rates = {}
     for controller in (setup.settings, Linear()):
         for count, steps in ((2, 50), (batch, n_steps)):  # compile, then measure
@@ -141,7 +143,7 @@ def _study_rates(setup: _Setup, n_steps: int, batch: int, memory) -> dict:
                 plant, controller, initial_states=setup.initial_states(count),
                 alpha=plant.alpha, dt=setup.dt, t_end=steps * setup.dt,
                 disturbances=setup.disturbance, period=setup.period, context=context,
-                save_every=steps, memory=memory, metrics=settings, reference=orbit,
+                save_every=steps, memory=memory, observe=observe,
                 arch=setup.arch,
             )  # fmt: skip
         rates[controller.name] = batch * n_steps / solution.wall_seconds

@@ -1,7 +1,8 @@
 """The batched Caputo PECE engine: problem -> solve -> Solution.
 
-Public face: :func:`solve`, :class:`FractionalProblem`, :func:`past_value`, :class:`Solution`,
-:class:`Status`, :func:`memory_strategy`, and :func:`solve_reference` (the NumPy cross-check).
+Public face: :func:`solve`, :class:`FractionalProblem`, :class:`Observer`, :func:`past_value`,
+:class:`Solution`, :class:`Status`, :func:`memory_strategy`, and :func:`solve_reference` (the
+NumPy cross-check).
 
 The names are imported on first use (PEP 562 ``__getattr__``), not with the package: a plant
 module imports ``fomc.engine.runtime`` and with it this package, and ``fomc validate`` (which runs
@@ -15,6 +16,7 @@ from importlib import import_module
 _WHERE = {
     "FractionalProblem": "problem",
     "MemoryStrategy": "memory",
+    "Observer": "observer",
     "Solution": "solution",
     "Status": "status",
     "ensure_runtime": "runtime",

@@ -27,6 +27,7 @@ import numpy as np
 import taichi as ti
 
 from fomc.engine.memory import MemoryStrategy, memory_strategy
+from fomc.engine.observer import Observer
 from fomc.engine.problem import FractionalProblem, is_finite
 from fomc.engine.runtime import ensure_runtime, flush_kernel_cache
 from fomc.engine.solution import Solution
@@ -48,11 +49,14 @@ def history_window(problem: FractionalProblem, dt: float) -> int:
     return math.ceil(problem.max_delay / dt - 1e-9) + 1
 
 
-def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callable:
+def _build_kernel(
+    problem: FractionalProblem, memory: MemoryStrategy, observer: Observer | None
+) -> Callable:
     n_state, n_aux = problem.n_state, problem.n_aux
     vector = ti.types.vector(n_state, ti.f64)
-    rhs, aux, state_check, observe = problem.rhs, problem.aux, problem.state_check, problem.observe
-    has_observer = observe is not None
+    rhs, aux, state_check = problem.rhs, problem.aux, problem.state_check
+    has_observer = observer is not None
+    observe = observer.observe if has_observer else None
     convolve, record = memory.functions(n_state)
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -108,6 +112,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
         saved: array3,
         saved_aux: array3,
         observed: array2,
+        observer_settings: array2,
         final_state: array2,
         status: codes,
         steps_completed: codes,
@@ -137,7 +142,7 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                 record(memory_state, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
                 if ti.static(has_observer):
-                    observe(0.0, y_0, traj, 0, params, past, observed)
+                    observe(0.0, y_0, traj, 0, params, past, observed, observer_settings)
                 y = y_0
                 completed = 0
                 for n in range(n_steps):
@@ -161,7 +166,9 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
                             f_new = rhs(t, y, traj, step, params, past)
                             record(memory_state, memory_coefficients, traj, step, f_new)
                             if ti.static(has_observer):
-                                observe(t, y, traj, step, params, past, observed)
+                                observe(
+                                    t, y, traj, step, params, past, observed, observer_settings
+                                )
                             if step % save_every == 0:
                                 save(
                                     saved,
@@ -181,15 +188,18 @@ def _build_kernel(problem: FractionalProblem, memory: MemoryStrategy) -> Callabl
     return march
 
 
-def _kernel_for(problem: FractionalProblem, memory: MemoryStrategy) -> tuple[Callable, bool]:
-    """The compiled march kernel for (problem, memory) and whether this call had to build it.
+def _kernel_for(
+    problem: FractionalProblem, memory: MemoryStrategy, observer: Observer | None = None
+) -> tuple[Callable, bool]:
+    """The compiled march kernel for (problem, memory, observer) and whether this call had to
+    build it.
 
-    Problems compare by identity (``eq=False``), so a problem object keys its own kernels.
+    Problems and observers compare by identity (``eq=False``), so they key their own kernels.
     """
-    key = (problem, memory.kernel_key())
+    key = (problem, memory.kernel_key(), observer)
     fresh = key not in _kernels
     if fresh:
-        _kernels[key] = _build_kernel(problem, memory)
+        _kernels[key] = _build_kernel(problem, memory, observer)
     return _kernels[key], fresh
 
 
@@ -244,6 +254,8 @@ def solve(
     corrector_iterations: int = 1,
     save_every: int = 1,
     state_bound: float = 1e6,
+    observer: Observer | None = None,
+    observer_settings: Any = None,
     arch: str | None = None,
 ) -> Solution:
     """March B trajectories of ``D^alpha y = problem.rhs`` from t = 0 to ``n * dt``, with
@@ -260,6 +272,8 @@ def solve(
     corrector_iterations : corrector passes per step, >= 1 (1 is PECE).
     save_every : keep the state every this many steps (>= 1); the final state is always kept.
     state_bound : a trajectory with some |y_i| > state_bound stops with status OUT_OF_BOUNDS.
+    observer : what to accumulate on every accepted state (:class:`fomc.engine.observer.Observer`;
+        None: nothing), with ``observer_settings`` its (B, n_settings) or (n_settings,) rows.
     arch : "cpu" or "cuda"; None (default): the backend the process already runs, else "cpu".
     """
     n_steps = validate_grid(alpha, dt, t_end)
@@ -280,17 +294,26 @@ def solve(
     past = np.zeros((batch, problem.n_channels, window + 1))
     saved = np.full((batch, n_steps // save_every + 1, problem.n_state), np.nan)
     saved_aux = np.full((batch, saved.shape[1], max(problem.n_aux, 1)), np.nan)
-    observed = np.tile(np.array(problem.observed_initial or (0.0,), dtype=np.float64), (batch, 1))
+    if observer is None:
+        observed = np.zeros((batch, 1))
+        settings = np.zeros((batch, 1))
+    else:
+        observed = np.tile(np.array(observer.initial, dtype=np.float64), (batch, 1))
+        settings = (
+            batch_rows("observer_settings", observer_settings, observer.n_settings, batch)
+            if observer.n_settings
+            else np.zeros((batch, 1))
+        )
     final_state = np.empty((batch, problem.n_state))
     status = np.zeros(batch, dtype=np.int32)
     steps_completed = np.zeros(batch, dtype=np.int32)
     predictor_factor, corrector_factor = step_factors(alpha, dt)
 
-    kernel, first_call = _kernel_for(problem, strategy)
+    kernel, first_call = _kernel_for(problem, strategy, observer)
     start = time.perf_counter()
     kernel(
-        initial, rows, memory_state, coefficients, past, saved, saved_aux, observed, final_state,
-        status,
+        initial, rows, memory_state, coefficients, past, saved, saved_aux, observed, settings,
+        final_state, status,
         steps_completed, n_steps, float(dt), predictor_factor, corrector_factor,
         int(corrector_iterations), int(save_every), float(state_bound),
     )  # fmt: skip
@@ -309,8 +332,8 @@ def solve(
         y=saved,
         aux=saved_aux[:, :, : problem.n_aux],
         aux_names=problem.aux_names or tuple(f"aux{j}" for j in range(problem.n_aux)),
-        observed=observed[:, : problem.n_observed],
-        observed_names=problem.observed_names,
+        observed=observed[:, : 0 if observer is None else observer.n_observed],
+        observed_names=() if observer is None else observer.names,
         final_state=final_state,
         status=status,
         steps_completed=steps_completed,

@@ -23,11 +23,9 @@ To define a problem (one module, then an entry in :mod:`fomc.model.problems`):
    ``n_state .. n_state + n_aux - 1`` (and saved beside the states, named by ``aux_names``).
 5. Optionally give ``state_check(t, y, traj, params) -> i32``: 0 when the state is admissible,
    else a code >= 16 (see :class:`fomc.engine.status.Status`); the trajectory then stops with it.
-6. Optionally observe the run as it goes: ``observe(t, y, traj, step, params, past, observed)``
-   is called on every accepted state (step 0 included, after its aux signals are recorded) and
-   updates the trajectory's row ``observed[traj, 0 .. n_observed - 1]`` (running sums, last
-   times, peaks: whatever needs no stored time series). The row starts from
-   ``observed_initial`` and is returned as ``Solution.observed``, named by ``observed_names``.
+
+What to watch of a run (running metrics, without a stored time series) is not part of the
+problem: it is an :class:`~fomc.engine.observer.Observer` given to ``solve``.
 
 A Taichi trap met while writing the engine: a vector ``f`` bound before the time loop and rebound
 inside a nested ``if`` (then handed to a ``ti.func`` whose parameter was also named ``f``) kept its
@@ -82,9 +80,6 @@ class FractionalProblem:
     aux: Callable | None = None
     aux_names: tuple[str, ...] = field(default=())
     state_check: Callable | None = None
-    observe: Callable | None = None
-    observed_initial: tuple[float, ...] = field(default=())
-    observed_names: tuple[str, ...] = field(default=())
     description: str = ""
     default_params: tuple[float, ...] = field(default=())
     default_initial_state: tuple[float, ...] = field(default=())
@@ -98,16 +93,8 @@ class FractionalProblem:
             raise ValueError(f"{self.name}: n_aux={self.n_aux} needs an aux function and back")
         if self.aux_names and len(self.aux_names) != self.n_aux:
             raise ValueError(f"{self.name}: {self.n_aux} aux signals but names {self.aux_names}")
-        if (self.observe is None) != (not self.observed_initial):
-            raise ValueError(f"{self.name}: observe and observed_initial go together")
-        if len(self.observed_names) != len(self.observed_initial):
-            raise ValueError(f"{self.name}: one name per observed value")
         if self.max_delay < 0:
             raise ValueError(f"{self.name}: max_delay must be >= 0")
-
-    @property
-    def n_observed(self) -> int:
-        return len(self.observed_initial)
 
     @property
     def n_channels(self) -> int:

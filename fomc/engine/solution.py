@@ -21,7 +21,7 @@ class Solution:
     y : (B, S, n_state) saved states; NaN after a trajectory stopped.
     aux : (B, S, n_aux) the problem's recorded signals (a control input, say) at the saved times,
         named by ``aux_names``; NaN after a trajectory stopped.
-    observed : (B, n_observed) what the problem's ``observe`` accumulated over the accepted steps,
+    observed : (B, n_observed) what the run's observer accumulated over the accepted steps,
         named by ``observed_names`` (empty when it observes nothing).
     final_state : (B, n_state) last accepted state of each trajectory.
     status : (B,) int32 :class:`~fomc.engine.status.Status` codes.

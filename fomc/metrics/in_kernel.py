@@ -22,9 +22,10 @@ runs:
 
 Per step the observer reads x(t - T) and u(t) from the history ring, evaluates the reference
 series (one cos, one sin and a recurrence over the harmonics used) and updates thirteen running
-values (:data:`OBSERVED`).
-The parameter row carries a ``metrics`` block ``[tolerance, on_step, steady_start_step,
-has_reference]`` and the reference orbit (:mod:`fomc.model.orbit_series`).
+values (:data:`OBSERVED`). It is an engine :class:`~fomc.engine.observer.Observer` handed to the
+run beside the closed loop (:class:`LoopMetrics`, the ``observe`` argument of
+:func:`fomc.model.loop.run_loop`); its own settings rows hold the :data:`SETTINGS` block and the
+reference orbit (:func:`fomc.model.orbit_series.block`).
 """
 
 import math
@@ -33,8 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 import taichi as ti
 
+from fomc.engine.observer import Observer
 from fomc.engine.problem import past_value
 from fomc.model import orbit_series as series
+from fomc.model.loop import LOOP, ClosedLoop, switch_on_time
+from fomc.model.params import Block, Layout
 
 OBSERVED = (
     ("periodicity_last_above", -1.0),  # last step >= on_step with the error >= tolerance
@@ -53,7 +57,9 @@ OBSERVED = (
 )
 NAMES = tuple(name for name, _ in OBSERVED)
 INITIAL = tuple(value for _, value in OBSERVED)
-BLOCK_SIZE = 4
+#: The observer's own settings per trajectory: the tolerance on both errors, the first grid step
+#: with t >= t_on, the first step of the steady window, and whether a reference orbit is given.
+SETTINGS = Block("metrics", "tolerance", "on_step", "steady_start_step", "has_reference")
 
 
 @dataclass(frozen=True)
@@ -69,17 +75,80 @@ def on_step(t_on: float, dt: float) -> int:
     return max(0, math.ceil((t_on - 1e-12) / dt - 1e-9))
 
 
-def block(settings: MetricSettings, *, t_on: float, dt: float, n_steps: int, reference) -> list:
-    """The row's ``metrics`` block for a run of ``n_steps`` steps."""
-    steady_start = max(0, n_steps + 1 - settings.steady_steps)
-    return [settings.tolerance, on_step(t_on, dt), steady_start, 0.0 if reference is None else 1.0]
+def settings_layout(n: int) -> Layout:
+    """The observer's settings row for a plant of ``n`` states: :data:`SETTINGS`, then the
+    reference orbit's series."""
+    return Layout([SETTINGS, series.block("reference", n)])
 
 
-def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, reference_at: int):
-    """``observe(t, y, traj, step, params, past, observed)`` for a loop whose plant has ``n``
-    states (the first ``n`` of ``n_state``), the u channel first after the states."""
-    x_star = series.series_function(n, reference_at)
-    u_channel = n_state
+@dataclass(frozen=True)
+class LoopMetrics:
+    """The in-kernel metrics as the ``observe`` argument of :func:`fomc.model.loop.run_loop`:
+    ``settings`` (tolerance, steady window) and ``reference``, the orbit of the tracking error
+    for every trajectory, a list of B orbits (each trajectory's own; None where it has none), or
+    None (no tracking error)."""
+
+    settings: MetricSettings
+    reference: object = None
+
+    def observer(self, loop: ClosedLoop) -> Observer:
+        return observer_for(loop)
+
+    def settings_rows(self, loop: ClosedLoop, each, *, dt: float, n_steps: int) -> np.ndarray:
+        """(B, width) rows of :func:`settings_layout` for the B trajectories of ``each``."""
+        layout = settings_layout(loop.plant.n)
+        references = self.reference
+        if not isinstance(references, (list, tuple)):
+            references = [references] * len(each)
+        if len(references) != len(each):
+            raise ValueError(f"reference: one orbit (or None) per trajectory, {len(each)}")
+        steady_start = max(0, n_steps + 1 - self.settings.steady_steps)
+        encoded = {}  # the series once per distinct orbit, the rest once per switch-on time
+        rows = np.empty((len(each), layout.width))
+        for b, (settings, orbit) in enumerate(zip(each, references, strict=True)):
+            key = (settings, id(orbit))
+            if key not in encoded:
+                t_on = switch_on_time(settings, loop.plant, loop.period)
+                encoded[key] = layout.row({
+                    "metrics": {
+                        "tolerance": self.settings.tolerance,
+                        "on_step": on_step(t_on, dt),
+                        "steady_start_step": steady_start,
+                        "has_reference": 0.0 if orbit is None else 1.0,
+                    },
+                    "reference": series.encode(orbit, loop.plant.n),
+                })  # fmt: skip
+            rows[b] = encoded[key]
+        return rows
+
+
+_observers: dict[ClosedLoop, Observer] = {}
+
+
+def observer_for(loop: ClosedLoop) -> Observer:
+    """The metrics observer of ``loop`` (built once per loop)."""
+    if loop not in _observers:
+        _observers[loop] = Observer(
+            name=f"metrics of {loop.problem.name}",
+            observe=_build_observe(loop),
+            initial=INITIAL,
+            names=NAMES,
+            n_settings=settings_layout(loop.plant.n).width,
+        )
+    return _observers[loop]
+
+
+def _build_observe(loop: ClosedLoop):
+    """``observe(t, y, traj, step, params, past, observed, settings)`` for ``loop``: its plant's
+    ``n`` states are the first of the state vector, the u channel first after all states."""
+    n = loop.plant.n
+    layout = settings_layout(n)
+    x_star = series.series_function(n, layout.at("reference"))
+    u_channel = loop.layout.n_state
+    delay_steps_at = loop.layout.at(LOOP, "delay_steps")
+    tolerance_at, on_step_at = layout.at(SETTINGS, "tolerance"), layout.at(SETTINGS, "on_step")
+    steady_start_at = layout.at(SETTINGS, "steady_start_step")
+    has_reference_at = layout.at(SETTINGS, "has_reference")
     (
         periodicity_last, tracking_last, steady_periodicity, steady_periodicity_count,
         steady_tracking, steady_periodicity_max, steady_tracking_max, steady_control, steady_count,
@@ -88,13 +157,20 @@ def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, referenc
 
     @ti.func
     def observe(
-        t, y, traj, step, params: ti.template(), past: ti.template(), observed: ti.template()
+        t,
+        y,
+        traj,
+        step,
+        params: ti.template(),
+        past: ti.template(),
+        observed: ti.template(),
+        settings: ti.template(),
     ):
-        tolerance = params[traj, metrics_at]
-        first_on = ti.i32(params[traj, metrics_at + 1])
-        steady_start = ti.i32(params[traj, metrics_at + 2])
-        has_reference = params[traj, metrics_at + 3] > 0.5
-        delay_steps = ti.i32(params[traj, loop_at])
+        tolerance = settings[traj, tolerance_at]
+        first_on = ti.i32(settings[traj, on_step_at])
+        steady_start = ti.i32(settings[traj, steady_start_at])
+        has_reference = settings[traj, has_reference_at] > 0.5
+        delay_steps = ti.i32(params[traj, delay_steps_at])
         periodicity_sq = 0.0
         for i in ti.static(range(n)):
             gap = y[i] - past_value(past, traj, i, step - delay_steps)
@@ -102,7 +178,7 @@ def build_observer(n: int, n_state: int, loop_at: int, metrics_at: int, referenc
         periodicity_defined = step >= delay_steps
         tracking_sq = 0.0
         if has_reference:
-            target = x_star(t, traj, params)
+            target = x_star(t, traj, settings)
             for i in ti.static(range(n)):
                 tracking_sq += (y[i] - target[i]) ** 2
         u = past_value(past, traj, u_channel, step)

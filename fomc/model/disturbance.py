@@ -16,10 +16,16 @@ import numpy as np
 import taichi as ti
 
 from fomc.errors import FomcInputError
+from fomc.model.params import Block
 
 MAX_TONES = 3
-#: parameters of one disturbance in a parameter row: bias, then (amplitude, frequency, phase) x 3
-BLOCK_SIZE = 1 + 3 * MAX_TONES
+TONE_FIELDS = ("amplitude", "frequency", "phase")
+#: One disturbance in a parameter row: the bias, then amplitude, frequency and phase of each tone
+#: (``amplitude1``, ``frequency1``, ``phase1``, ``amplitude2``, ...).
+BLOCK = Block(
+    "disturbance", "bias", *(f"{name}{k + 1}" for k in range(MAX_TONES) for name in TONE_FIELDS)
+)
+BLOCK_SIZE = BLOCK.size
 
 
 @dataclass(frozen=True)
@@ -58,22 +64,23 @@ class Disturbance:
 
     def row(self) -> np.ndarray:
         """The disturbance's block of a parameter row, shape (BLOCK_SIZE,)."""
-        row = np.zeros(BLOCK_SIZE)
-        row[0] = self.bias
+        values = {name: 0.0 for name in BLOCK.field_names}
+        values["bias"] = self.bias
         for index, tone in enumerate(self.tones):
-            row[1 + 3 * index : 4 + 3 * index] = tone
-        return row
+            for name, value in zip(TONE_FIELDS, tone, strict=True):
+                values[f"{name}{index + 1}"] = value
+        return BLOCK.encode(values)
 
     @classmethod
     def from_row(cls, row) -> "Disturbance":
         """The disturbance whose :meth:`row` is ``row`` (tones of amplitude 0 dropped)."""
-        row = np.asarray(row, dtype=np.float64)
+        values = BLOCK.decode(row)
         tones = tuple(
-            tuple(float(v) for v in row[1 + 3 * k : 4 + 3 * k])
+            tuple(values[f"{name}{k + 1}"] for name in TONE_FIELDS)
             for k in range(MAX_TONES)
-            if row[1 + 3 * k] != 0.0
+            if values[f"amplitude{k + 1}"] != 0.0
         )
-        return cls(bias=float(row[0]), tones=tones)
+        return cls(bias=values["bias"], tones=tones)
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=np.float64)
@@ -83,16 +90,20 @@ class Disturbance:
         return value
 
 
-def disturbance_function(offset: int) -> Callable:
-    """A ``ti.func d(t, traj, params)`` reading the disturbance block at column ``offset``."""
+def disturbance_function(start: int) -> Callable:
+    """A ``ti.func d(t, traj, params)`` reading the disturbance :data:`BLOCK` that starts at
+    column ``start`` of the row."""
+    bias_at = start + BLOCK.offset("bias")
+    amplitude_at, frequency_at, phase_at = (
+        [start + BLOCK.offset(f"{name}{k + 1}") for k in range(MAX_TONES)] for name in TONE_FIELDS
+    )
 
     @ti.func
     def disturbance(t, traj, params: ti.template()):
-        value = params[traj, offset]
+        value = params[traj, bias_at]
         for j in ti.static(range(MAX_TONES)):
-            base = offset + 1 + 3 * j
-            value += params[traj, base] * ti.sin(
-                params[traj, base + 1] * t + params[traj, base + 2]
+            value += params[traj, amplitude_at[j]] * ti.sin(
+                params[traj, frequency_at[j]] * t + params[traj, phase_at[j]]
             )
         return value
 

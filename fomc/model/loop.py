@@ -2,9 +2,11 @@
 
 State vector (one trajectory): ``[x_1..x_n, controller states...]``; aux signals recorded on the
 grid: ``[u, S]`` (u is the applied control after gating and saturation, S the sliding variable or
-NaN for controllers without one). The parameter row holds, in order: the plant's true theta (m),
-its known constants, the disturbance block, the loop block ``[delay_steps, T, t_on, u_max]``
-and the controller's blocks (:class:`LoopLayout` records where each starts).
+NaN for controllers without one). The parameter row is a :class:`~fomc.model.params.Layout` of
+declared blocks, in order: ``theta`` (the plant's true parameters, by name), ``constants`` (its
+known constants, by name), ``disturbance`` (:data:`fomc.model.disturbance.BLOCK`), ``loop``
+(:data:`LOOP`: delay_steps, period, t_on, u_max) and the controller's own blocks. Every kernel
+reads a field through ``layout.at(block, field)``; nothing here or elsewhere counts columns.
 
     D^a x_i = x_{i+1},   D^a x_n = f(t,x) + F(t,x)^T theta + d(t) + g(t,x) u(t)
     u(t) = [t >= t_on] sat_{u_max}(law(t, x, x(t - T), ...)), controller states gated alike.
@@ -13,20 +15,25 @@ Gating the controller's right-hand sides by [t >= t_on] is exactly the integrals
 with lower terminal t_on, while the plant keeps its memory from 0 (NOTES.md). The delay is a whole
 number of steps: ``delay_steps = round(T / dt)`` and the step actually used is ``T / delay_steps``
 (:func:`adjusted_step`).
+
+What to watch of a run (the in-kernel metrics of :mod:`fomc.metrics.in_kernel`) is not part of
+the loop: :func:`run_loop` takes an ``observe`` object (:class:`LoopObserver`) and hands its
+observer to the engine beside the problem, so the problem and its kernel's right-hand side are
+the same whether a run is observed or not.
 """
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 import taichi as ti
 
 from fomc.engine.problem import FractionalProblem, past_value
 from fomc.grid import adjusted_step  # (also re-exported: callers import it from here)
-from fomc.metrics import in_kernel as loop_metrics
 from fomc.model import disturbance as disturbance_module
-from fomc.model import orbit_series as series
 from fomc.model.controllers.base import Controller
+from fomc.model.params import Block, Layout
 from fomc.model.plants.base import Plant
 
 U_CHANNEL, S_CHANNEL = 0, 1
@@ -40,34 +47,45 @@ def switch_on_time(settings: Controller, plant: Plant, period: float) -> float:
     return plant.paper.get("t_on_periods", 4) * period
 
 
+#: The loop's own block: the delay T in whole steps and in seconds, the switch-on time [s] and
+#: the saturation bound (:data:`NO_SATURATION`: none).
+LOOP = Block("loop", "delay_steps", "period", "t_on", "u_max")
+
+
+def loop_blocks(plant: Plant, controller: type[Controller]) -> list[Block]:
+    """The blocks of the parameter row of ``plant`` under ``controller``, in row order."""
+    return [
+        Block("theta", *plant.theta_names),
+        Block("constants", *plant.constant_names),
+        disturbance_module.BLOCK,
+        LOOP,
+        *controller.blocks(plant),
+    ]
+
+
 @dataclass
 class LoopLayout:
-    """Columns of the parameter row and the Taichi readers a control law builds on."""
+    """The parameter row of a closed loop (:attr:`params`, a :class:`Layout`) and the Taichi
+    readers a control law builds on."""
 
     plant: Plant
     n_extra: int
-    offsets: dict[str, int] = field(default_factory=dict)
-    sizes: dict[str, int] = field(default_factory=dict)
-    width: int = 0
-
-    def add(self, name: str, size: int) -> int:
-        self.offsets[name] = self.width
-        self.sizes[name] = size
-        self.width += size
-        return self.offsets[name]
+    params: Layout
 
     @property
     def n_state(self) -> int:
         return self.plant.n + self.n_extra
 
-    def row(self, values: dict[str, object]) -> np.ndarray:
-        row = np.zeros(self.width)
-        for name, offset in self.offsets.items():
-            block = np.atleast_1d(np.asarray(values[name], dtype=np.float64))
-            if block.shape != (self.sizes[name],):
-                raise ValueError(f"block {name}: {block.shape}, expected ({self.sizes[name]},)")
-            row[offset : offset + self.sizes[name]] = block
-        return row
+    @property
+    def width(self) -> int:
+        return self.params.width
+
+    def at(self, block: str | Block, field: str | None = None) -> int:
+        """Column of ``block.field`` (a compile-time constant for a ``ti.func``)."""
+        return self.params.at(block, field)
+
+    def row(self, values: dict[str, Any]) -> np.ndarray:
+        return self.params.row(values)
 
     # Taichi readers, specialised to this layout (offsets are compile-time constants).
     def readers(self) -> tuple[Callable, Callable, Callable, Callable]:
@@ -81,8 +99,8 @@ class LoopLayout:
           before t_on + T.
         """
         n_c = len(self.plant.constants)
-        constants_at = self.offsets["constants"]
-        loop_at = self.offsets["loop"]
+        constants_at = self.at("constants")
+        delay_steps_at, period_at = self.at(LOOP, "delay_steps"), self.at(LOOP, "period")
         u_channel = self.n_state + U_CHANNEL
         vector_c = ti.types.vector(max(n_c, 1), ti.f64)
 
@@ -95,7 +113,7 @@ class LoopLayout:
 
         @ti.func
         def delay(traj, params: ti.template()):
-            return ti.i32(params[traj, loop_at]), params[traj, loop_at + 1]
+            return ti.i32(params[traj, delay_steps_at]), params[traj, period_at]
 
         @ti.func
         def delayed(past: ti.template(), traj, step, delay_steps, channel: ti.template()):
@@ -127,12 +145,8 @@ class ClosedLoop:
         disturbance,
         dt: float,
         context=None,
-        metrics: list | None = None,
-        reference=None,
     ) -> np.ndarray:
-        """One trajectory's parameter row. ``dt`` must already be the adjusted step. A loop that
-        observes metrics needs ``metrics`` (:func:`fomc.metrics.in_kernel.block`) and optionally the
-        ``reference`` orbit of the tracking error."""
+        """One trajectory's parameter row. ``dt`` must already be the adjusted step."""
         _, delay_steps = adjusted_step(self.period, dt)  # round(T / dt): T on the grid
         t_on = switch_on_time(settings, self.plant, self.period)
         u_max = NO_SATURATION if settings.u_max is None else settings.u_max
@@ -140,63 +154,58 @@ class ClosedLoop:
             "theta": theta,
             "constants": constants,
             "disturbance": disturbance.row(),
-            "loop": (delay_steps, delay_steps * dt, t_on, u_max),
+            "loop": {
+                "delay_steps": delay_steps,
+                "period": delay_steps * dt,
+                "t_on": t_on,
+                "u_max": u_max,
+            },
         }
         values.update(settings.encode(self.plant, context))
-        if "metrics" in self.layout.offsets:
-            if metrics is None:
-                raise ValueError("this loop observes metrics: give metrics=loop_metrics.block(...)")
-            values["metrics"] = metrics
-            values["reference"] = series.encode(reference, self.plant.n)
         return self.layout.row(values)
 
-    def columns(self, name: str) -> slice:
-        """Where block ``name`` sits in the parameter row."""
-        start = self.layout.offsets[name]
-        return slice(start, start + self.layout.sizes[name])
+    def columns(self, block: str | Block, field: str | None = None) -> slice:
+        """Where ``block`` (or one field of it) sits in the parameter row."""
+        return self.layout.params.columns(block, field)
 
     def initial_state(self, settings: Controller, x0) -> np.ndarray:
         return np.array([*np.asarray(x0, dtype=np.float64), *settings.initial_extra(self.plant)])
+
+
+class LoopObserver(Protocol):
+    """What :func:`run_loop` needs of an ``observe`` argument (see :mod:`fomc.metrics.in_kernel`
+    for the one fomc has): the engine observer for a loop, and its per-trajectory settings rows
+    for the B trajectories about to run (``each``: their controller settings)."""
+
+    def observer(self, loop: ClosedLoop): ...
+
+    def settings_rows(
+        self, loop: ClosedLoop, each: Sequence[Controller], *, dt: float, n_steps: int
+    ) -> np.ndarray: ...
 
 
 _loops: dict[tuple[str, str, float], ClosedLoop] = {}
 
 
 def closed_loop(
-    plant: Plant,
-    controller: type[Controller],
-    period: float | None = None,
-    observe_metrics: bool = False,
+    plant: Plant, controller: type[Controller], period: float | None = None
 ) -> ClosedLoop:
     """The closed loop of ``plant`` under ``controller`` with UPO period ``period`` (default the
-    plant's), built once per (plant, controller, period, observe_metrics): the period sizes the
-    history ring; ``observe_metrics`` adds the in-kernel metrics of
-    :mod:`fomc.metrics.in_kernel`."""
+    plant's), built once per (plant, controller, period): the period sizes the history ring."""
     period = float(plant.period if period is None else period)
-    key = (plant.name, controller.name, period, observe_metrics)
+    key = (plant.name, controller.name, period)
     if key not in _loops:
-        _loops[key] = _build(plant, controller, period, observe_metrics)
+        _loops[key] = _build(plant, controller, period)
     return _loops[key]
 
 
-def _build(
-    plant: Plant, controller: type[Controller], period: float, observe_metrics: bool
-) -> ClosedLoop:
+def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedLoop:
     n, m = plant.n, plant.m
     extra_names = controller.state_names(plant)
     n_extra = len(extra_names)
-    layout = LoopLayout(plant=plant, n_extra=n_extra)
-    theta_at = layout.add("theta", m)
-    layout.add("constants", len(plant.constants))
-    disturbance_at = layout.add("disturbance", disturbance_module.BLOCK_SIZE)
-    loop_at = layout.add("loop", 4)
-    for name, size in controller.blocks(plant):
-        layout.add(name, size)
-    observe = None
-    if observe_metrics:
-        metrics_at = layout.add("metrics", loop_metrics.BLOCK_SIZE)
-        reference_at = layout.add("reference", series.block_size(n))
-        observe = loop_metrics.build_observer(n, n + n_extra, loop_at, metrics_at, reference_at)
+    layout = LoopLayout(plant=plant, n_extra=n_extra, params=Layout(loop_blocks(plant, controller)))
+    theta_at = layout.at("theta")
+    t_on_at, u_max_at = layout.at(LOOP, "t_on"), layout.at(LOOP, "u_max")
 
     n_total = n + n_extra
     vector_total = ti.types.vector(n_total, ti.f64)
@@ -204,7 +213,7 @@ def _build(
     vector_theta = ti.types.vector(m, ti.f64)
     constants, _, _, _ = layout.readers()
     law = controller.build_law(plant, layout)
-    disturbance = disturbance_module.disturbance_function(disturbance_at)
+    disturbance = disturbance_module.disturbance_function(layout.at(disturbance_module.BLOCK))
     known, regressor, gain, admissible = plant.known, plant.regressor, plant.gain, plant.admissible
     has_admissible = admissible is not None
 
@@ -212,11 +221,11 @@ def _build(
     def applied(t, y, traj, step, params: ti.template(), past: ti.template()):
         """[u, S, D^a extras] with u gated on t >= t_on and saturated, extras gated."""
         out = law(t, y, traj, step, params, past)
-        if t < params[traj, loop_at + 2]:
+        if t < params[traj, t_on_at]:
             out[0] = 0.0
             for j in ti.static(range(n_extra)):
                 out[2 + j] = 0.0
-        u_max = params[traj, loop_at + 3]
+        u_max = params[traj, u_max_at]
         if u_max > 0.0:
             out[0] = ti.min(ti.max(out[0], -u_max), u_max)
         return out
@@ -265,17 +274,12 @@ def _build(
         n_params=layout.width,
         rhs=rhs,
         state_names=(*plant.state_names, *extra_names),
-        param_names=tuple(
-            f"{name}[{i}]" for name in layout.offsets for i in range(layout.sizes[name])
-        ),
+        param_names=layout.params.labels(),
         max_delay=period,
         n_aux=2,
         aux=aux,
         aux_names=("u", "S"),
         state_check=state_check,
-        observe=observe,
-        observed_initial=loop_metrics.INITIAL if observe_metrics else (),
-        observed_names=loop_metrics.NAMES if observe_metrics else (),
         description=f"{plant.description}, controller {controller.name}",
     )
     return ClosedLoop(
@@ -299,8 +303,7 @@ def run_loop(
     save_every: int = 1,
     state_bound: float = 1e6,
     memory="full",
-    metrics: "loop_metrics.MetricSettings | None" = None,
-    reference=None,
+    observe: LoopObserver | None = None,
     arch: str | None = None,
 ):
     """March B closed loops of ``plant`` from t = 0 in one engine call; returns the Solution.
@@ -313,10 +316,9 @@ def run_loop(
     ``memory``: the engine's memory strategy (``"full"``, ``{"kind": "compressed", "tolerance":
     1e-10}``, ...; see :func:`fomc.engine.memory_strategy`). ``disturbances`` may also be a
     (B, block) array of :meth:`~fomc.model.disturbance.Disturbance.row` rows.
-    ``metrics``: compute the metrics of :mod:`fomc.metrics.in_kernel` in the kernel
-    (``Solution.observed``; :func:`fomc.metrics.in_kernel.summarize` turns them into a table), with
-    ``reference`` (an orbit, or None) for the tracking error, or a list of B of them (each
-    trajectory's own; None where it has none).
+    ``observe``: what to watch as the loops run (:class:`LoopObserver`; fomc's is
+    :class:`fomc.metrics.in_kernel.LoopMetrics`, whose values land in ``Solution.observed``);
+    None: nothing beyond the saved grid.
     """
     from fomc.engine import solve
     from fomc.engine.pece import validate_grid
@@ -326,28 +328,20 @@ def run_loop(
     each = list(settings) if isinstance(settings, Sequence) else [settings] * batch
     if len(each) != batch or len({type(s) for s in each}) != 1:
         raise ValueError(f"settings: one controller class, 1 or {batch} settings")
-    loop = closed_loop(plant, type(each[0]), period, observe_metrics=metrics is not None)
+    loop = closed_loop(plant, type(each[0]), period)
     n_steps = validate_grid(alpha, dt, t_end)
 
     def rows_of(value, default, width):
         value = default if value is None else value
         return np.broadcast_to(np.asarray(value, dtype=np.float64), (batch, width))
 
-    # one reference for all, or one per trajectory (a list, None where there is none)
-    per_row = isinstance(reference, (list, tuple))
-    shared = None if per_row else reference
     # the controller's blocks (a gain design for the linear law) once per distinct settings
     templates = {}
     for unique in dict.fromkeys(each):
         unique.check(plant, alpha)
-        block = None
-        if metrics is not None:
-            t_on = switch_on_time(unique, plant, loop.period)
-            block = loop_metrics.block(metrics, t_on=t_on, dt=dt, n_steps=n_steps, reference=shared)
         templates[unique] = loop.params_row(
             unique, theta=plant.theta, constants=plant.constants,
-            disturbance=disturbance_module.Disturbance(), dt=dt, context=context, metrics=block,
-            reference=shared,
+            disturbance=disturbance_module.Disturbance(), dt=dt, context=context,
         )  # fmt: skip
     rows = np.stack([templates[s] for s in each])
     rows[:, loop.columns("theta")] = rows_of(theta, plant.theta, plant.m)
@@ -356,15 +350,12 @@ def run_loop(
         disturbances = [disturbances or disturbance_module.Disturbance()] * batch
     if not isinstance(disturbances, np.ndarray):
         disturbances = np.array([d.row() for d in disturbances])
-    rows[:, loop.columns("disturbance")] = disturbances
-    if per_row and metrics is not None:
-        if len(reference) != batch:
-            raise ValueError(f"reference: one orbit (or None) per trajectory, {batch}")
-        flag = loop.columns("metrics").start + 3
-        for b, orbit in enumerate(reference):
-            rows[b, loop.columns("reference")] = series.encode(orbit, plant.n)
-            rows[b, flag] = 0.0 if orbit is None else 1.0
+    rows[:, loop.columns(disturbance_module.BLOCK)] = disturbances
     initial = np.stack([loop.initial_state(each[b], x0[b]) for b in range(batch)])
+    observer = settings_rows = None
+    if observe is not None:
+        observer = observe.observer(loop)
+        settings_rows = observe.settings_rows(loop, each, dt=dt, n_steps=n_steps)
     return solve(
         loop.problem,
         initial,
@@ -375,5 +366,7 @@ def run_loop(
         save_every=save_every,
         state_bound=state_bound,
         memory=memory,
+        observer=observer,
+        observer_settings=settings_rows,
         arch=arch,
     )

@@ -13,21 +13,28 @@ import numpy as np
 import taichi as ti
 
 from fomc.errors import FomcInputError
+from fomc.model.params import Block
 
 MAX_HARMONICS = 64
 _WIDTH = 2 * MAX_HARMONICS + 1
 
 
+def block(name: str, n: int) -> Block:
+    """The parameter block ``name`` holding the series of an orbit of ``n`` states: ``w0``
+    [rad/s], ``harmonics`` (H), ``coefficients`` (per state: a0, a1..a_MAX, b1..b_MAX)."""
+    return Block(name, "w0", "harmonics", ("coefficients", n * _WIDTH))
+
+
 def block_size(n: int) -> int:
-    return 2 + n * _WIDTH
+    return block("orbit", n).size
 
 
 def encode(orbit, n: int) -> np.ndarray:
     """The block of ``orbit`` (an :class:`~fomc.orbits.harmonic_balance.Orbit`); zeros for None
     (the series of x* = 0, which the caller may ignore)."""
-    block = np.zeros(block_size(n))
+    numbers = np.zeros(block_size(n))
     if orbit is None:
-        return block
+        return numbers
     h = orbit.harmonics
     if h > MAX_HARMONICS:
         raise FomcInputError("harmonics", h, f"at most {MAX_HARMONICS} (the kernel's orbit block)")
@@ -35,21 +42,23 @@ def encode(orbit, n: int) -> np.ndarray:
     padded[:, 0] = orbit.coefficients[:, 0]
     padded[:, 1 : h + 1] = orbit.coefficients[:, 1 : h + 1]
     padded[:, MAX_HARMONICS + 1 : MAX_HARMONICS + 1 + h] = orbit.coefficients[:, h + 1 :]
-    block[0] = 2.0 * np.pi / orbit.period
-    block[1] = h
-    block[2:] = padded.reshape(-1)
-    return block
+    return block("orbit", n).encode(
+        {"w0": 2.0 * np.pi / orbit.period, "harmonics": h, "coefficients": padded.reshape(-1)}
+    )
 
 
-def series_function(n: int, offset: int) -> Callable:
-    """``x_star(t, traj, params) -> ti.Vector(n)``: the orbit stored at ``offset`` of the row."""
+def series_function(n: int, start: int) -> Callable:
+    """``x_star(t, traj, params) -> ti.Vector(n)``: the orbit of the :func:`block` that starts at
+    column ``start`` of the row."""
     vector_x = ti.types.vector(n, ti.f64)
-    series_at = offset + 2
+    layout = block("orbit", n)
+    w0_at, harmonics_at = start + layout.offset("w0"), start + layout.offset("harmonics")
+    series_at = start + layout.offset("coefficients")
 
     @ti.func
     def x_star(t, traj, params: ti.template()):
-        w0 = params[traj, offset]
-        harmonics = ti.i32(params[traj, offset + 1])
+        w0 = params[traj, w0_at]
+        harmonics = ti.i32(params[traj, harmonics_at])
         c1, s1 = ti.cos(w0 * t), ti.sin(w0 * t)
         ck, sk = 1.0, 0.0
         value = vector_x(0.0)

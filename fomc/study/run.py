@@ -167,10 +167,11 @@ def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.Da
         reference = _own_orbits(cell, plant, reference, scenarios.theta)
     found = np.array([orbit is not None for orbit in reference], dtype=bool) if isinstance(
         reference, list) else np.full(len(scenarios.indices), reference is not None)  # fmt: skip
+    observe = loop_metrics.LoopMetrics(settings, reference)
     frames, kernel_seconds = [], 0.0
     for name, controller in cell.controllers.items():
         solution = _run_scenarios(
-            study, prepared, controller, scenarios, metrics=settings, reference=reference,
+            study, prepared, controller, scenarios, observe=observe,
             save_every=step_count(cell.t_end, cell.dt),
         )  # fmt: skip
         kernel_seconds += solution.wall_seconds
@@ -505,7 +506,7 @@ def _samples(study: Study, prepared: dict) -> pd.DataFrame:
         for name, controller in cell.controllers.items():
             solution = _run_scenarios(
                 study, cell_context, controller, scenarios, save_every=study.sample_every,
-                metrics=settings, reference=cell_context.reference,
+                observe=loop_metrics.LoopMetrics(settings, cell_context.reference),
             )  # fmt: skip
             reference = None
             if cell_context.reference is not None:

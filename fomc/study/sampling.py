@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fomc.model.disturbance import BLOCK_SIZE
+from fomc.model.disturbance import BLOCK, MAX_TONES, TONE_FIELDS
 from fomc.model.plants import get_plant
 from fomc.study.config import Cell
 
@@ -34,14 +34,15 @@ class Scenarios:
         }
         for i in range(plant.n):
             out[f"x0_{i + 1}"] = self.initial_state[:, i]
-        out["disturbance_bias"] = self.disturbance[:, 0]
-        tones = (self.disturbance.shape[1] - 1) // 3
-        for k in range(tones):
-            if np.any(self.disturbance[:, 1 + 3 * k : 4 + 3 * k] != 0.0):
-                for j, name in enumerate(("amplitude", "frequency", "phase")):
-                    out[f"disturbance{k + 1}_{name}"] = self.disturbance[:, 1 + 3 * k + j]
-        out["disturbance_bound"] = np.abs(self.disturbance[:, 0]) + sum(
-            np.abs(self.disturbance[:, 1 + 3 * k]) for k in range(tones)
+        values = BLOCK.decode(self.disturbance)
+        out["disturbance_bias"] = values["bias"]
+        for k in range(1, MAX_TONES + 1):
+            tone = {name: values[f"{name}{k}"] for name in TONE_FIELDS}
+            if any(np.any(column != 0.0) for column in tone.values()):
+                for name, column in tone.items():
+                    out[f"disturbance{k}_{name}"] = column
+        out["disturbance_bound"] = np.abs(values["bias"]) + sum(
+            np.abs(values[f"amplitude{k}"]) for k in range(1, MAX_TONES + 1)
         )
         return out
 
@@ -59,7 +60,9 @@ def sample(seed: int, cell: Cell, indices) -> Scenarios:
     nominal = np.asarray(plant.theta, dtype=np.float64)
     theta = np.empty((batch, plant.m))
     initial = np.empty((batch, plant.n))
-    disturbance = np.zeros((batch, BLOCK_SIZE))
+    disturbance = np.zeros((batch, BLOCK.size))
+    bias_at = BLOCK.offset("bias")
+    tone_at = [[BLOCK.offset(f"{name}{k + 1}") for name in TONE_FIELDS] for k in range(MAX_TONES)]
     for row, index in enumerate(indices):
         draws = generator(seed, cell.index, int(index))
         if spec.theta_kind == "uniform":
@@ -70,9 +73,10 @@ def sample(seed: int, cell: Cell, indices) -> Scenarios:
             factor = np.ones(plant.m)
         theta[row] = nominal * factor
         initial[row] = [component.draw(draws) for component in spec.initial_state]
-        disturbance[row, 0] = spec.bias.draw(draws)
-        for k in range(spec.components):
-            disturbance[row, 1 + 3 * k] = spec.amplitude.draw(draws)
-            disturbance[row, 2 + 3 * k] = spec.frequency.draw(draws)
-            disturbance[row, 3 + 3 * k] = spec.phase.draw(draws)
+        disturbance[row, bias_at] = spec.bias.draw(draws)
+        for k in range(spec.components):  # drawn in this order: amplitude, frequency, phase
+            amplitude_at, frequency_at, phase_at = tone_at[k]
+            disturbance[row, amplitude_at] = spec.amplitude.draw(draws)
+            disturbance[row, frequency_at] = spec.frequency.draw(draws)
+            disturbance[row, phase_at] = spec.phase.draw(draws)
     return Scenarios(indices=indices, theta=theta, initial_state=initial, disturbance=disturbance)

@@ -27,6 +27,7 @@ import taichi as ti
 
 from fomc.errors import FomcInputError
 from fomc.model.controllers.base import Controller
+from fomc.model.params import Block
 from fomc.validate import MAX_SETTING, check_flag, check_number, check_vector
 
 SWITCHING = {"sgn": 0, "sat": 1, "tanh": 2}
@@ -81,8 +82,15 @@ class Adaptive(Controller):
         )
 
     @classmethod
-    def blocks(cls, plant) -> list[tuple[str, int]]:
-        return [("eta", plant.n), ("gamma", plant.m), ("adaptive", 7)]
+    def blocks(cls, plant) -> list[Block]:
+        """One block ``adaptive``: eta (n), gamma (m), mu, M, switching (the code of
+        :data:`SWITCHING`), delta, remark3 (0/1), memory_factor, gamma_k."""
+        return [
+            Block(
+                "adaptive", ("eta", plant.n), ("gamma", plant.m), "mu", "M", "switching", "delta",
+                "remark3", "memory_factor", "gamma_k",
+            )
+        ]  # fmt: skip
 
     def resolved(self, plant) -> "Adaptive":
         """These settings with the plant's paper defaults filled in."""
@@ -136,17 +144,17 @@ class Adaptive(Controller):
     def encode(self, plant, context) -> dict:
         s = self.resolved(plant)
         return {
-            "eta": s.eta,
-            "gamma": s.gamma,
-            "adaptive": (
-                s.mu,
-                s.M,
-                float(SWITCHING[s.switching]),
-                s.delta,
-                1.0 if s.remark3 else 0.0,
-                s.memory_factor,
-                s.gamma_k,
-            ),
+            "adaptive": {
+                "eta": s.eta,
+                "gamma": s.gamma,
+                "mu": s.mu,
+                "M": s.M,
+                "switching": float(SWITCHING[s.switching]),
+                "delta": s.delta,
+                "remark3": 1.0 if s.remark3 else 0.0,
+                "memory_factor": s.memory_factor,
+                "gamma_k": s.gamma_k,
+            }
         }
 
     def initial_extra(self, plant) -> tuple[float, ...]:
@@ -156,7 +164,10 @@ class Adaptive(Controller):
     @classmethod
     def build_law(cls, plant, loop) -> Callable:
         n, m = plant.n, plant.m
-        eta_at, gamma_at, at = loop.offsets["eta"], loop.offsets["gamma"], loop.offsets["adaptive"]
+        at = {name: loop.at("adaptive", name) for name in cls.blocks(plant)[0].field_names}
+        eta_at, gamma_at, mu_at, big_m_at = at["eta"], at["gamma"], at["mu"], at["M"]
+        switching_at, delta_at, remark3_at = at["switching"], at["delta"], at["remark3"]
+        memory_factor_at, gamma_k_at = at["memory_factor"], at["gamma_k"]
         theta_hat_channel, k_hat_channel, z_channel = n, n + m, n + m + 1
         constants, delay, delayed, delayed_input = loop.readers()
         known, regressor, gain = plant.known, plant.regressor, plant.gain
@@ -186,9 +197,9 @@ class Adaptive(Controller):
             error = x - x_delayed
             surface = error[n - 1] + z_sum
 
-            mu, big_m = params[traj, at], params[traj, at + 1]
-            kind, delta = ti.i32(params[traj, at + 2]), params[traj, at + 3]
-            remark3, memory_factor = params[traj, at + 4], params[traj, at + 5]
+            mu, big_m = params[traj, mu_at], params[traj, big_m_at]
+            kind, delta = ti.i32(params[traj, switching_at]), params[traj, delta_at]
+            remark3, memory_factor = params[traj, remark3_at], params[traj, memory_factor_at]
             sw = switch(surface, kind, delta)
 
             t_delayed = t - period
@@ -226,7 +237,7 @@ class Adaptive(Controller):
                 out[2 + j] = (
                     params[traj, gamma_at + j] * surface * (regressor_now[j] - regressor_delayed[j])
                 )
-            out[2 + m] = 2.0 * params[traj, at + 6] * ti.abs(surface)
+            out[2 + m] = 2.0 * params[traj, gamma_k_at] * ti.abs(surface)
             for i in ti.static(range(n)):
                 out[3 + m + i] = error[i]
             return out

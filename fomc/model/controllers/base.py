@@ -4,13 +4,15 @@ A controller class provides, for a given plant:
 
 - ``state_names(plant)``: its own fractional states (the adaptive law's theta_hat, k_hat and
   I^a e), integrated with the plant as one commensurate system (NOTES.md);
-- ``blocks(plant)``: the named blocks it needs in a trajectory's parameter row;
+- ``blocks(plant)``: the :class:`~fomc.model.params.Block` s it needs in a trajectory's parameter
+  row (declared fields: the kernel reads each through ``loop.at(block, field)``);
 - ``build_law(plant, loop)``: a ``ti.func law(t, y, traj, step, params, past)`` returning
   ``ti.Vector(2 + n_extra)``: ``[u, S, D^a(extra states)...]``. ``loop`` (a
-  :class:`fomc.model.loop.LoopLayout`) gives the column of each block and Taichi helpers to read
+  :class:`fomc.model.loop.LoopLayout`) gives the column of each field and Taichi helpers to read
   x(t - T), u(t - T) and extra states (t - T). The closed loop gates the law on t >= t_on and
   saturates u; the law itself computes the unsaturated control;
-- ``encode(plant, context)``: the values of its blocks, and ``initial_extra(plant)``: the initial
+- ``encode(plant, context)``: the values of its blocks (``{block: {field: value}}``, or the
+  block's numbers), and ``initial_extra(plant)``: the initial
   values of its states.
 
 Settings common to all: ``t_on`` [s] (None: the paper's 4 T) and ``u_max`` (None: no saturation).
@@ -51,7 +53,7 @@ class Controller(ABC):
 
     @classmethod
     @abstractmethod
-    def blocks(cls, plant) -> list[tuple[str, int]]: ...
+    def blocks(cls, plant) -> list: ...
 
     @classmethod
     @abstractmethod

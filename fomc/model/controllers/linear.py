@@ -27,6 +27,7 @@ import taichi as ti
 from fomc.errors import FomcInputError
 from fomc.model import orbit_series as series
 from fomc.model.controllers.base import Controller
+from fomc.model.params import Block
 from fomc.model.plants.base import drift, evaluate_plant
 from fomc.validate import MAX_SETTING, check_flag, check_number, check_vector
 
@@ -109,8 +110,9 @@ class Linear(Controller):
         return out
 
     @classmethod
-    def blocks(cls, plant) -> list[tuple[str, int]]:
-        return [("gains", plant.n), ("linear", 1), ("orbit", series.block_size(plant.n))]
+    def blocks(cls, plant) -> list[Block]:
+        """``linear``: the gains (n) and divide_by_g (0/1); ``orbit``: the target UPO's series."""
+        return [Block("linear", ("gains", plant.n), "divide_by_g"), series.block("orbit", plant.n)]
 
     def design(self, plant, context) -> tuple[tuple[float, ...], float]:
         """(gains, Matignon margin) for the context's orbit, order and nominal model."""
@@ -132,23 +134,18 @@ class Linear(Controller):
             )
         gains, _ = self.design(plant, context)
         return {
-            "gains": gains,
-            "linear": (1.0 if self.divide_by_g else 0.0,),
+            "linear": {"gains": gains, "divide_by_g": 1.0 if self.divide_by_g else 0.0},
             "orbit": series.encode(context.orbit, plant.n),
         }
 
     @classmethod
     def build_law(cls, plant, loop) -> Callable:
         n = plant.n
-        gains_at, at, orbit_at = (
-            loop.offsets["gains"],
-            loop.offsets["linear"],
-            loop.offsets["orbit"],
-        )
+        gains_at, divide_at = loop.at("linear", "gains"), loop.at("linear", "divide_by_g")
         constants, _, _, _ = loop.readers()
         gain = plant.gain
         vector_x = ti.types.vector(n, ti.f64)
-        reference = series.series_function(n, orbit_at)
+        reference = series.series_function(n, loop.at("orbit"))
 
         @ti.func
         def law(t, y, traj, step, params: ti.template(), past: ti.template()):
@@ -160,7 +157,7 @@ class Linear(Controller):
             for i in ti.static(range(n)):
                 feedback += params[traj, gains_at + i] * (x[i] - target[i])
             u = -feedback
-            if params[traj, at] > 0.5:
+            if params[traj, divide_at] > 0.5:
                 u = u / gain(t, x, constants(traj, params))
             return ti.Vector([u, ti.math.nan], dt=ti.f64)
 

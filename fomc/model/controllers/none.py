@@ -14,7 +14,7 @@ class OpenLoop(Controller):
     name: ClassVar[str] = "none"
 
     @classmethod
-    def blocks(cls, plant) -> list[tuple[str, int]]:
+    def blocks(cls, plant) -> list:
         return []
 
     def encode(self, plant, context) -> dict:

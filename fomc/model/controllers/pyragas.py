@@ -11,6 +11,7 @@ from typing import ClassVar
 import taichi as ti
 
 from fomc.model.controllers.base import Controller
+from fomc.model.params import Block
 from fomc.validate import check_flag, check_vector
 
 
@@ -40,16 +41,18 @@ class Pyragas(Controller):
         return {**super().resolved_settings(plant), "gains": list(self.resolved_gains(plant))}
 
     @classmethod
-    def blocks(cls, plant) -> list[tuple[str, int]]:
-        return [("gains", plant.n), ("pyragas", 1)]
+    def blocks(cls, plant) -> list[Block]:
+        """``pyragas``: the gains K (n) and divide_by_g (0/1)."""
+        return [Block("pyragas", ("gains", plant.n), "divide_by_g")]
 
     def encode(self, plant, context) -> dict:
-        return {"gains": self.resolved_gains(plant), "pyragas": (1.0 if self.divide_by_g else 0.0,)}
+        divide = 1.0 if self.divide_by_g else 0.0
+        return {"pyragas": {"gains": self.resolved_gains(plant), "divide_by_g": divide}}
 
     @classmethod
     def build_law(cls, plant, loop) -> Callable:
         n = plant.n
-        gains_at, flag_at = loop.offsets["gains"], loop.offsets["pyragas"]
+        gains_at, flag_at = loop.at("pyragas", "gains"), loop.at("pyragas", "divide_by_g")
         constants, delay, delayed, _ = loop.readers()
         gain = plant.gain
         vector_x = ti.types.vector(n, ti.f64)

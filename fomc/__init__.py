@@ -1,8 +1,57 @@
-"""fomc: Monte Carlo robustness studies of controllers for fractional-order (Caputo) systems."""
+"""fomc: Monte Carlo robustness studies of controllers for fractional-order (Caputo) systems.
+
+The public Python surface, one name per stage of the data path (each imported on first use, so
+that ``import fomc`` stays cheap and starts no Taichi):
+
+- the engine: :func:`solve`, :class:`FractionalProblem`, :class:`Observer`;
+- the model: :func:`get_plant`, :func:`plant_names`, :func:`controller_class`,
+  :func:`controller_names`, :class:`Disturbance`, :func:`run_loop`;
+- orbits: :func:`find_orbits`;
+- one scenario: :func:`simulate`, :class:`SimulationConfig`;
+- studies: :func:`load_study`, :func:`study_from_mapping`, :func:`run_study`;
+- errors: :class:`FomcInputError` (every user error names its field and the allowed range).
+"""
 
 import os as _os
+from importlib import import_module as _import_module
 
 # Taichi prints a banner on import; fomc's command line keeps stdout for its own output.
 _os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 
 __version__ = "0.1.0"
+
+#: Public name -> the module that defines it.
+_WHERE = {
+    "solve": "fomc.engine.pece",
+    "FractionalProblem": "fomc.engine.problem",
+    "Observer": "fomc.engine.observer",
+    "get_plant": "fomc.model.plants",
+    "plant_names": "fomc.model.plants",
+    "controller_class": "fomc.model.controllers",
+    "controller_names": "fomc.model.controllers",
+    "Disturbance": "fomc.model.disturbance",
+    "run_loop": "fomc.model.loop",
+    "find_orbits": "fomc.orbits.search",
+    "simulate": "fomc.apps.simulate",
+    "SimulationConfig": "fomc.apps.simulate",
+    "load_study": "fomc.study.config",
+    "study_from_mapping": "fomc.study.config",
+    "run_study": "fomc.study.run",
+    "FomcInputError": "fomc.errors",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    """``fomc.NAME``: import the module defining NAME, once (then cached here)."""
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fomc' has no attribute {name!r}")
+    value = getattr(_import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

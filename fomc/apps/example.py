@@ -58,8 +58,11 @@ def check_example(*, batch: int, t_end: float, alpha: float, dt: float, spread: 
         raise FomcInputError("batch", batch, f"an integer in [1, {limits.MAX_TRAJECTORIES:.0e}]")
     check_number("alpha", alpha, low=limits.MIN_ALPHA, high=1.0)
     # a study's rule for its disturbance, frequency <= pi / dt, here for the fastest forcing
-    # (w = 1 and w_d = 2 rad/s, params 4 and 6): dt <= pi / 2 s
-    fastest = max(problem.default_params[4], problem.default_params[6])
+    # (w = 1 and w_d = 2 rad/s): dt <= pi / 2 s
+    from fomc.model.problems.duffing import PARAMS
+
+    defaults = PARAMS.decode(problem.default_params)
+    fastest = max(defaults["w"], defaults["w_d"])
     check_number("dt", dt, low=0.0, low_open=True, high=math.pi / fastest)
     check_number("t_end", t_end, low=dt, high=limits.MAX_STEPS * dt)
     check_number("spread", spread, low=0.0, high=limits.MAX_STATE)

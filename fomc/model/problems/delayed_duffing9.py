@@ -20,15 +20,19 @@ import math
 import taichi as ti
 
 from fomc.engine.problem import FractionalProblem, past_value
+from fomc.model.params import Block
 
 _vector9 = ti.types.vector(9, ti.f64)
 PERIOD = 2.0 * math.pi
+#: the feedback gain K and the delay T in whole steps of dt
+PARAMS = Block("delayed_duffing9", "K", "delay_steps")
+_GAIN, _DELAY_STEPS = PARAMS.offset("K"), PARAMS.offset("delay_steps")
 
 
 @ti.func
 def delayed_duffing9_rhs(t, y, traj, step, params: ti.template(), past: ti.template()):
-    gain = params[traj, 0]
-    delay_steps = ti.i32(params[traj, 1])
+    gain = params[traj, _GAIN]
+    delay_steps = ti.i32(params[traj, _DELAY_STEPS])
     x1, x2 = y[0], y[1]
     e1 = x1 - past_value(past, traj, 0, step - delay_steps)
     e2 = x2 - past_value(past, traj, 1, step - delay_steps)
@@ -47,7 +51,7 @@ def delayed_duffing9_rhs(t, y, traj, step, params: ti.template(), past: ti.templ
 DELAYED_DUFFING9 = FractionalProblem(
     name="delayed_duffing9",
     n_state=9,
-    n_params=2,
+    n_params=PARAMS.size,
     rhs=delayed_duffing9_rhs,
     state_names=("x1", "x2", "z1", "z2", "w1", "w2", "w3", "w4", "v"),
     param_names=("K", "delay_steps"),
@@ -58,5 +62,5 @@ DELAYED_DUFFING9 = FractionalProblem(
 
 
 def params_for(dt: float, gain: float = 0.5) -> tuple[float, float]:
-    """The params row ``[K, round(T / dt)]`` for step ``dt``."""
-    return (gain, float(round(PERIOD / dt)))
+    """The params row (:data:`PARAMS`: K, round(T / dt)) for step ``dt``."""
+    return tuple(PARAMS.encode({"K": gain, "delay_steps": float(round(PERIOD / dt))}))

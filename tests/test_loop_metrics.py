@@ -15,17 +15,19 @@ from fomc.model.controllers.linear import Linear
 from fomc.model.loop import run_loop, switch_on_time
 
 STEADY_PERIODS = 3
-PAIRS = {
-    "periodicity_time": "delay_error_convergence_time",
-    "periodicity_error": "delay_error_steady_rms",
-    "periodicity_error_max": "periodicity_error_max",
-    "convergence_time": "tracking_convergence_time",
-    "steady_state_error": "tracking_steady_rms",
-    "steady_state_error_max": "steady_state_error_max",
-    "control_rms": "u_rms",
-    "control_peak": "u_peak",
-    "control_steady_rms": "u_steady_rms",
-}
+#: The metrics both compute, under one name (the vocabulary's: fomc.metrics)
+SHARED = (
+    "periodicity_time", "periodicity_error", "periodicity_error_max", "convergence_time",
+    "steady_state_error", "steady_state_error_max", "control_rms", "control_peak",
+    "control_steady_rms", "state_peak",
+)  # fmt: skip
+TIMES = ("periodicity_time", "convergence_time")  # summarize: from t = 0; the names: after t_on
+
+
+def _online(summary: dict, name: str, t_on: float):
+    """The in-kernel value of ``name`` as the table has it (a time after switch-on, as
+    fomc.study.run.run_chunk makes it)."""
+    return summary[name] - t_on if name in TIMES else summary[name]
 
 
 @pytest.fixture(scope="module")
@@ -56,15 +58,18 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
             reference=orbit(run.t), t_on=t_on, tolerance=tolerance,
             steady_periods=STEADY_PERIODS,
         )  # fmt: skip
-        for online_name, offline_name in PAIRS.items():
-            expected = offline[offline_name]
-            got = online[online_name][b]
+        # one set of names: the kernel's summary and the stored-series metrics (less the reasons)
+        assert set(online) == {key for key in offline if not key.endswith("_missing_reason")}
+        assert set(online) == set(SHARED)
+        for name in SHARED:
+            expected = offline[name]
+            got = _online(online, name, t_on)[b]
             if np.isnan(expected):
-                assert np.isnan(got), (online_name, b)
-            elif online_name.endswith("_time"):
-                assert got == pytest.approx(expected, abs=1e-9), (online_name, b)
+                assert np.isnan(got), (name, b)
+            elif name in TIMES:
+                assert got == pytest.approx(expected, abs=1e-9), (name, b)
             else:
-                assert got == pytest.approx(expected, rel=1e-9), (online_name, b)
+                assert got == pytest.approx(expected, rel=1e-9), (name, b)
     # the rule and the maximum are one quantity: with the steady window after t_on (and T),
     # converged <=> max < tolerance; and a maximum is never below the RMS over the same points
     n_steps = step_count(inputs["t_end"], inputs["dt"])
@@ -122,8 +127,11 @@ def test_a_diverging_trajectory_is_a_row_with_its_status(setup):
         reference=orbit(run.t), t_on=t_on, tolerance=0.05, steady_periods=1,
         stopped_at=stopped_at,
     )  # fmt: skip
-    for online_name, offline_name in PAIRS.items():
-        assert np.isnan(offline[offline_name]) and np.isnan(online[online_name][1]), online_name
+    for name in SHARED:
+        if name == "state_peak":  # how far it went: there for a stopped run too, the same
+            assert offline[name] == pytest.approx(online[name][1], rel=1e-9) and offline[name] > 100
+            continue
+        assert np.isnan(offline[name]) and np.isnan(online[name][1]), name
     assert offline["convergence_time_missing_reason"] == (
         f"the trajectory stopped at t = {stopped_at:.6g} s, before the horizon"
     )

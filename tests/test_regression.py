@@ -6,9 +6,11 @@ Tolerances and their reasons: fomc/report/regress.py.
 """
 
 import json
+import re
 import tomllib
 from pathlib import Path
 
+from fomc.metrics import TABLE, lookup
 from fomc.report.regress import compare, regress
 
 HERE = Path(__file__).parent / "regression"
@@ -71,3 +73,19 @@ def test_a_golden_file_lacking_a_metric_fails_instead_of_skipping_it(tmp_path, c
     out = capsys.readouterr().out
     assert "cell 1 adaptive: 1 metric(s) not in the golden file, unchecked " in out
     assert "steady_state_error_max_q50" in out
+
+
+def test_the_golden_file_names_its_metrics_as_the_table_does():
+    """Every key of a golden row is a column name of trajectories.parquet (fomc.metrics), such a
+    name with a statistic's suffix, or one of the summary's own counts and shares: the golden file
+    speaks the one vocabulary (it did before it existed: nothing to migrate)."""
+    own = {"trajectories", "success", "success_low", "success_high", "success_half_width",
+           "needed_for_2pct", "needed_for_2pct_any_p", "periodic", "stopped"}  # fmt: skip
+    statistic = re.compile(r"(.+?)_(q\d+|median_low|median_high|median)")
+    keys = {key for row in json.loads(GOLDEN.read_text())["rows"] for key in row}
+    assert "convergence_time_q50" in keys and "control_rms_median" in keys
+    for key in keys - own:
+        if key.startswith("status_") or lookup(key, TABLE) is not None:
+            continue
+        match = statistic.fullmatch(key)
+        assert match and lookup(match[1], TABLE) is not None, key

@@ -8,16 +8,18 @@ import pandas as pd
 import pytest
 
 from fomc import cli
-from fomc.metrics.from_series import convergence_time
+from fomc.apps.simulate import SUMMARY_METRICS
+from fomc.metrics import METRICS_JSON, SERIES, TABLE, lookup, names
+from fomc.metrics.from_series import first_time_below
 
 
 def test_convergence_time_definition():
     t = np.arange(10.0)
     error = np.array([5, 4, 0.01, 3, 0.01, 0.01, 0.01, 0.01, 0.01, 0.01])
-    assert convergence_time(t, error, 0.1, t_on=0.0) == 4.0
-    assert convergence_time(t, error, 0.1, t_on=6.0) == 6.0
-    assert math.isnan(convergence_time(t, np.append(error[:-1], 1.0), 0.1, t_on=0.0))
-    assert math.isnan(convergence_time(t, np.append(error[:-1], np.nan), 0.1, t_on=0.0))
+    assert first_time_below(t, error, 0.1, t_on=0.0) == 4.0
+    assert first_time_below(t, error, 0.1, t_on=6.0) == 6.0
+    assert math.isnan(first_time_below(t, np.append(error[:-1], 1.0), 0.1, t_on=0.0))
+    assert math.isnan(first_time_below(t, np.append(error[:-1], np.nan), 0.1, t_on=0.0))
 
 
 def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
@@ -36,6 +38,11 @@ def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "adjusted from 0.005" in printed and "adaptive" in printed
+    # the summary's table: a row per metric, named and in the units of the vocabulary
+    rows = {line.split()[0]: line for line in printed.splitlines() if line.strip()}
+    for name in SUMMARY_METRICS:
+        assert lookup(name, METRICS_JSON).unit in rows[name], name
+    assert "s after switch-on" in rows["convergence_time"]
     frame = pd.read_parquet(out / "timeseries.parquet")
     for column in [
         "controller",
@@ -55,6 +62,8 @@ def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     ]:
         assert column in frame
     assert set(frame["controller"]) == {"adaptive", "linear", "pyragas", "none"}
+    undocumented = [column for column in frame.columns if lookup(column, SERIES) is None]
+    assert not undocumented, f"timeseries.parquet columns missing from fomc.metrics: {undocumented}"
     # strict JSON: NaN (a controller that never converged) is written as null
     metrics = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)
     adaptive, linear = metrics["controllers"]["adaptive"], metrics["controllers"]["linear"]
@@ -67,14 +76,20 @@ def test_simulate_writes_series_metrics_and_figures(tmp_path, capsys):
     before = frame[(frame["controller"] == "adaptive") & (frame["t"] < metrics["scenario"]["t_on"])]
     assert np.all(before["u"] == 0.0) and np.all(before["k_hat"] == 0.1)
     # the linear loop holds the orbit up to the disturbance's effect
-    assert linear["tracking_steady_rms"] < 0.1 and linear["matignon_margin_rad"] > 0
+    assert linear["steady_state_error"] < 0.1 and linear["matignon_margin_rad"] > 0
+    # every key is in the vocabulary (a new one cannot appear undocumented), and every controller
+    # has the columns of a study's table that one run has, under the table's names
+    shared = [name for name in names(METRICS_JSON) if name in names(TABLE)]
+    for name, m in metrics["controllers"].items():
+        undocumented = [key for key in m if lookup(key, METRICS_JSON) is None]
+        assert not undocumented, f"{name}: keys missing from fomc.metrics: {undocumented}"
+        assert set(shared) <= set(m), name
     # a time is there exactly when its reason is not; the rule and the maximum agree
     for m in metrics["controllers"].values():
+        assert m["converged"] == (m["convergence_time"] is not None) and m["reference_found"]
         for time, reason, largest in (
-            ("tracking_convergence_time", "convergence_time_missing_reason",
-             "steady_state_error_max"),
-            ("delay_error_convergence_time", "periodicity_time_missing_reason",
-             "periodicity_error_max"),
+            ("convergence_time", "convergence_time_missing_reason", "steady_state_error_max"),
+            ("periodicity_time", "periodicity_time_missing_reason", "periodicity_error_max"),
         ):  # fmt: skip
             assert (m[time] is None) == (m[reason] is not None)
             if m[time] is not None:
@@ -104,11 +119,11 @@ def test_a_missing_convergence_time_says_why(error, t_on, dwell, stopped_at, exp
     t, error = np.arange(10.0), np.array(error, dtype=float)
     reason = missing_time_reason(t, error, 0.1, t_on, dwell, stopped_at)
     if expected is None:
-        assert reason is None and convergence_time(t, error, 0.1, t_on, dwell) == 4.0
+        assert reason is None and first_time_below(t, error, 0.1, t_on, dwell) == 4.0
     else:
         assert expected in reason
         # a reason exactly when there is no time (a stopped run has no time, whatever its error)
-        assert stopped_at is not None or math.isnan(convergence_time(t, error, 0.1, t_on, dwell))
+        assert stopped_at is not None or math.isnan(first_time_below(t, error, 0.1, t_on, dwell))
 
 
 def test_simulate_says_why_a_visibly_converged_loop_has_no_time(tmp_path, capsys):
@@ -120,14 +135,14 @@ def test_simulate_says_why_a_visibly_converged_loop_has_no_time(tmp_path, capsys
     printed = capsys.readouterr().out
     metrics = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)
     linear = metrics["controllers"]["linear"]
-    assert linear["tracking_convergence_time"] is None  # NaN: no time
+    assert linear["convergence_time"] is None  # NaN: no time
     reason = linear["convergence_time_missing_reason"]
     assert "below the tolerance 0.05 from t = " in reason and "steady window (31.42 s)" in reason
-    assert f"linear t_conv(UPO): none: {reason}" in printed
+    assert f"linear convergence_time: none: {reason}" in printed
     assert linear["periodicity_time_missing_reason"] is not None
     # the maximum over the window, beside the RMS, under the table's names
-    assert linear["steady_state_error_max"] >= linear["tracking_steady_rms"] > 0
-    assert linear["periodicity_error_max"] >= linear["delay_error_steady_rms"] > 0
+    assert linear["steady_state_error_max"] >= linear["steady_state_error"] > 0
+    assert linear["periodicity_error_max"] >= linear["periodicity_error"] > 0
     assert not (out / "k_hat.png").exists()
     assert "k_hat.png" not in printed
     for name in ["states", "control_and_surface", "tracking_errors", "errors_log"]:

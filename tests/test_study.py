@@ -12,6 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from fomc import metrics as vocabulary
 from fomc.errors import FomcInputError
 from fomc.grid import step_count
 from fomc.study.config import StudyErrors, load_study, study_from_mapping
@@ -78,6 +79,8 @@ def test_the_table_has_a_row_per_trajectory_cell_and_controller(reference_table)
     assert table.loc[table.controller == "adaptive", "k_hat_final"].notna().all()
     assert table.loc[table.controller == "linear", "k_hat_final"].isna().all()
     assert table.loc[table.controller == "linear", "converged"].mean() > 0.5
+    # every column is in the vocabulary (fomc.metrics): a new one cannot appear undocumented
+    assert [c for c in table.columns if vocabulary.lookup(c, vocabulary.TABLE) is None] == []
     # cell 0 has no disturbance, cell 1 draws its amplitude in [0, 0.2]
     cells = table.groupby("cell")["disturbance1_amplitude"]
     assert cells.max()[0] == 0.0 and 0.0 < cells.max()[1] <= 0.2
@@ -422,16 +425,17 @@ def test_a_replayed_trajectory_has_the_metrics_of_its_row(reference_table, tmp_p
     config = replay_config(store, cell=1, trajectory=6, controller="linear")
     metrics = simulate(config).metrics["linear"]
     assert metrics["status"] == row["status"] == "OK"
-    pairs = {
-        "convergence_time": "tracking_convergence_after_on",
-        "periodicity_time": "delay_error_convergence_after_on",
-        "steady_state_error": "tracking_steady_rms",
-        "periodicity_error": "delay_error_steady_rms",
-        "control_rms": "u_rms",
-        "control_peak": "u_peak",
-    }
-    for column, key in pairs.items():
-        assert row[column] == pytest.approx(metrics[key], rel=1e-9, abs=1e-9), column
+    # every column the row shares with metrics.json, by its one name (fomc.metrics)
+    shared = [n for n in vocabulary.names(vocabulary.METRICS_JSON) if n in reference_table]
+    assert {"convergence_time", "periodicity_time", "steady_state_error", "control_rms",
+            "state_peak", "steps_completed"} <= set(shared)  # fmt: skip
+    for name in shared:
+        if isinstance(metrics[name], (bool, str)):
+            assert metrics[name] == row[name], name
+        elif pd.isna(row[name]):  # k_hat_final of the linear controller
+            assert np.isnan(metrics[name]), name
+        else:
+            assert row[name] == pytest.approx(metrics[name], rel=1e-9, abs=1e-9), name
     with pytest.raises(FomcInputError) as raised:
         replay_config(store, cell=1, trajectory=10, controller="linear")
     assert raised.value.field == "--trajectory"

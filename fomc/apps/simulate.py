@@ -16,7 +16,8 @@ import pandas as pd
 
 from fomc.errors import FomcInputError
 from fomc.io.json_output import write_atomic, write_json
-from fomc.metrics.from_series import convergence_time, delay_error, trajectory_metrics
+from fomc.metrics import METRICS
+from fomc.metrics.from_series import delay_error, first_time_below, trajectory_metrics
 from fomc.model.controllers import Controller, controller_class
 from fomc.model.controllers.base import Context
 from fomc.model.disturbance import Disturbance
@@ -104,7 +105,11 @@ class SimulationResult:
         return folder.finish(outputs)
 
     def summary(self) -> str:
+        """The run as text: the scenario, the orbit table, and a table of the metrics (one row
+        per metric, named and in the units of the vocabulary, :mod:`fomc.metrics`; one column per
+        controller), with the reason for each missing time below it."""
         r = self.resolved
+        width = max([10, *(len(name) for name in self.metrics)])
         lines = [
             f"{r['system']} ({r['scenario']}): alpha = {r['alpha']:g}, T = {r['period']:.6g} s, "
             f"dt = {r['dt']:.6g} s (adjusted from {r['dt_requested']:g} so that T = "
@@ -112,38 +117,41 @@ class SimulationResult:
             f"{r['disturbance_bound']:g}",
             self.orbits.table(),
             "",
-            f"{'controller':10s} {'status':8s} {'t_conv(delay)':>13s} {'t_conv(UPO)':>11s} "
-            f"{'rms(delay)':>10s} {'max(delay)':>10s} {'rms(UPO)':>9s} {'max(UPO)':>9s} "
-            f"{'rms u':>8s} {'peak u':>8s} {'k_hat':>7s}",
+            f"{'metric':23s} {'unit':17s}" + "".join(f" {name:>{width}s}" for name in self.metrics),
         ]
-        missing = []
-        for name, m in self.metrics.items():
-            lines.append(
-                f"{name:10s} {m['status']:8s} {_time(m['delay_error_convergence_after_on']):>13s} "
-                f"{_time(m.get('tracking_convergence_after_on', math.nan)):>11s} "
-                f"{m['delay_error_steady_rms']:10.3g} {m['periodicity_error_max']:10.3g} "
-                f"{m.get('tracking_steady_rms', math.nan):9.3g} "
-                f"{m.get('steady_state_error_max', math.nan):9.3g} "
-                f"{m['u_rms']:8.3g} {m['u_peak']:8.3g} {m.get('k_hat_final', math.nan):7.3g}"
-            )
-            for label, key in (("(delay)", "periodicity_time_missing_reason"),
-                               ("(UPO)", "convergence_time_missing_reason")):  # fmt: skip
-                if m.get(key):
-                    missing.append(f"{name} t_conv{label}: none: {m[key]}")
+        for key in SUMMARY_METRICS:
+            cells = [_cell(key, m.get(key, math.nan)) for m in self.metrics.values()]
+            lines.append(f"{key:23s} {METRICS[key].unit:17s}"
+                         + "".join(f" {cell:>{width}s}" for cell in cells))  # fmt: skip
         lines.append(
-            f"(convergence times in s after switch-on at t_on = {r['t_on']:g} s, tolerance "
+            f"(times in s after switch-on at t_on = {r['t_on']:g} s, tolerance "
             f"{self.config.tolerance:g}: the error below it from then on and over the whole "
-            f"steady window, the last {self.config.steady_periods} periods; rms and max over "
-            "that window)"
+            f"steady window, the last {self.config.steady_periods} periods; RMS and max over "
+            "that window; every name is defined in fomc.metrics)"
         )
-        lines.extend(missing)
+        for name, m in self.metrics.items():
+            for key in ("convergence_time", "periodicity_time"):
+                if m.get(f"{key}_missing_reason"):
+                    lines.append(f"{name} {key}: none: {m[f'{key}_missing_reason']}")
         return "\n".join(lines)
 
 
-def _time(seconds: float) -> str:
-    """A convergence time for the summary table: ``none`` where there is none (the reason is
-    printed below the table)."""
-    return "none" if math.isnan(seconds) else f"{seconds:.3g}"
+#: The rows of :meth:`SimulationResult.summary`'s table.
+SUMMARY_METRICS = (
+    "status", "periodicity_time", "convergence_time", "periodicity_error", "periodicity_error_max",
+    "steady_state_error", "steady_state_error_max", "control_rms", "control_peak",
+    "control_steady_rms", "k_hat_final", "state_peak",
+)  # fmt: skip
+
+
+def _cell(key: str, value) -> str:
+    """One value of the summary table: a time is ``none`` where there is none (the reason is
+    printed below the table), another missing number ``n/a``."""
+    if isinstance(value, str):
+        return value
+    if value is None or math.isnan(value):
+        return "none" if key.endswith("_time") else "n/a"
+    return f"{value:.3g}"
 
 
 @dataclass(frozen=True)
@@ -348,47 +356,62 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
 
 
 def _controller_metrics(plant, settings, solution, orbits, context, config, delay_steps) -> dict:
+    """The controller's block of metrics.json: first the columns of a study's table that one run
+    has, under the same names, units and definitions (the vocabulary, :mod:`fomc.metrics`), then
+    fomc simulate's own keys."""
     from fomc.engine.status import describe
 
     x = solution.y[0, :, : plant.n]
     u = solution.aux[0, :, 0]
     reference = context.orbit(solution.t) if context.orbit is not None else None
-    out: dict[str, Any] = {
-        "status": describe(int(solution.status[0])),
-        "steps_completed": int(solution.steps_completed[0]),
-    }
-    stopped_at = None if solution.ok[0] else float(solution.steps_completed[0] * solution.dt)
-    out.update(
-        trajectory_metrics(
-            solution.t,
-            x,
-            u,
-            delay_steps=delay_steps,
-            reference=reference,
-            t_on=settings.t_on,
-            tolerance=config.tolerance,
-            steady_periods=config.steady_periods,
-            stopped_at=stopped_at,
-        )
+    ok = bool(solution.ok[0])
+    stopped_at = None if ok else float(solution.steps_completed[0] * solution.dt)
+    found = trajectory_metrics(
+        solution.t,
+        x,
+        u,
+        delay_steps=delay_steps,
+        reference=reference,
+        t_on=settings.t_on,
+        tolerance=config.tolerance,
+        steady_periods=config.steady_periods,
+        stopped_at=stopped_at,
     )
     names = list(solution.state_names)
     final = dict(zip(names, solution.final_state[0].tolist(), strict=True))
+    nan = math.nan
+    out: dict[str, Any] = {
+        "status": describe(int(solution.status[0])),
+        "reference_found": reference is not None,
+        "converged": math.isfinite(found.get("convergence_time", nan)),
+    }
+    for name in ("convergence_time", "periodicity_time", "steady_state_error",
+                 "steady_state_error_max", "periodicity_error", "periodicity_error_max",
+                 "control_rms", "control_peak", "control_steady_rms"):  # fmt: skip
+        out[name] = found.get(name, nan)  # the tracking metrics: NaN without a reference
+    out["k_hat_final"] = final["k_hat"] if "k_hat" in final and ok else nan
+    out["state_peak"] = found["state_peak"]
+    out["steps_completed"] = int(solution.steps_completed[0])
+    out["convergence_time_missing_reason"] = found.get(
+        "convergence_time_missing_reason",
+        "there is no reference orbit: the orbit search found no unstable period-T orbit",
+    )
+    out["periodicity_time_missing_reason"] = found["periodicity_time_missing_reason"]
     if "k_hat" in final:
         k_hat = solution.y[0, :, names.index("k_hat")]
-        out["k_hat_final"] = final["k_hat"]
         out["k_hat_peak"] = float(np.nanmax(k_hat))
         # settled: within 2 % of the total change k_hat(end) - k_hat(0), from then on
         band = 0.02 * max(abs(k_hat[-1] - k_hat[0]), 1e-12)
-        out["k_hat_settle_after_on"] = (
-            convergence_time(solution.t, np.abs(k_hat - k_hat[-1]), band, settings.t_on)
+        out["k_hat_settle_time"] = (
+            first_time_below(solution.t, np.abs(k_hat - k_hat[-1]), band, settings.t_on)
             - settings.t_on
         )
         out["theta_hat_final"] = [final[f"theta_hat{j + 1}"] for j in range(plant.m)]
     # which orbit of the plant the loop ended on, if any (the repetitive-control term can move it)
     last = slice(x.shape[0] - delay_steps, x.shape[0])
     out["distance_to_orbits_last_period"] = [
-        float(np.nanmax(np.linalg.norm(x[last] - found.orbit(solution.t[last]), axis=1)))
-        for found in orbits.orbits
+        float(np.nanmax(np.linalg.norm(x[last] - found_orbit.orbit(solution.t[last]), axis=1)))
+        for found_orbit in orbits.orbits
     ]
     if settings.name == "linear" and context.orbit is not None:
         gains, margin = settings.design(plant, context)

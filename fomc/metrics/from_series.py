@@ -1,22 +1,26 @@
-"""Per-trajectory performance metrics of a closed loop: convergence times, steady-state errors,
-control effort, final estimates. Inputs are full-resolution arrays on the engine's grid.
+"""Per-trajectory performance metrics of a closed loop computed from its stored series, for
+``fomc simulate``: the metrics a study computes inside the kernel (:mod:`fomc.metrics.in_kernel`),
+under the same names, units and definitions (the vocabulary: :mod:`fomc.metrics`). Inputs are
+full-resolution arrays on the engine's grid.
 
-- delay error:     ||x(t) - x(t - T)||_2   (what Theorem 1 drives to 0, eq. error_convergence;
-  undefined, NaN, for t < T)
-- tracking error:  ||x(t) - x*(t)||_2                   (distance to the target UPO)
-- convergence time of an error: the first grid time t >= t_on after which the error stays below
-  ``tolerance`` up to the end, and at least over the whole steady window (NaN when it never does,
-  when it only dips below just before the horizon, or when the trajectory stopped early);
-  reported as absolute time and as time after switch-on; :func:`missing_time_reason` says why
-  one is NaN;
+- periodicity error: ||x(t) - x(t - T)||_2 (what Theorem 1 drives to 0, eq. error_convergence;
+  undefined, NaN, for t < T): :func:`delay_error`;
+- tracking error:    ||x(t) - x*(t)||_2 (distance to the target UPO);
+- ``convergence_time`` (tracking error), ``periodicity_time`` (periodicity error): the first grid
+  time t >= t_on after which the error stays below ``tolerance`` up to the end, and at least over
+  the whole steady window (:func:`first_time_below`), in seconds after switch-on (minus t_on);
+  NaN when it never does, when it only dips below just before the horizon, or when the
+  trajectory stopped early; :func:`missing_time_reason` says why one is NaN;
 - steady window: the last ``steady_periods`` periods (``steady_periods * delay_steps`` grid
-  points); over it the RMS and the maximum of each error (the points with t < T skipped for the
-  delay error). The maximum is what the convergence rule tests: with a window after t_on, a time
-  is finite exactly when the maximum is below the tolerance;
-- control effort: RMS of u over [t_on, end] and peak |u|.
+  points); over it the RMS (``steady_state_error``, ``periodicity_error``) and the maximum
+  (``steady_state_error_max``, ``periodicity_error_max``) of each error (the points with t < T
+  skipped for the periodicity error). The maximum is what the convergence rule tests: with a
+  window after t_on, a time is finite exactly when the maximum is below the tolerance;
+- control effort: ``control_rms`` and ``control_peak`` (max |u|) over [t_on, end],
+  ``control_steady_rms`` over the steady window; ``state_peak``: max |x_i| over the run.
 
-A trajectory that stopped before the horizon (``stopped_at``) has NaN for every metric, as in a
-study's table (:mod:`fomc.metrics.in_kernel`, which computes the same metrics inside the kernel).
+A trajectory that stopped before the horizon (``stopped_at``) has NaN for every metric but
+``state_peak``, as in a study's table.
 """
 
 import math
@@ -24,12 +28,13 @@ import math
 import numpy as np
 
 
-def convergence_time(
+def first_time_below(
     t: np.ndarray, error: np.ndarray, tolerance: float, t_on: float, dwell: int = 1
 ) -> float:
-    """First t >= t_on after which ``error`` stays < ``tolerance`` until the end, for at least the
-    last ``dwell`` grid points; NaN if never (an error that dips below the tolerance just before
-    the horizon has not converged)."""
+    """First grid time t >= t_on (from t = 0) after which ``error`` stays < ``tolerance`` until the
+    end, for at least the last ``dwell`` grid points; NaN if never (an error that dips below the
+    tolerance just before the horizon has not converged). Minus t_on, the vocabulary's
+    ``*_time``."""
     start = _final_stretch_start(t, error, tolerance, t_on)
     if start is None or t.shape[0] - start < dwell:
         return math.nan
@@ -44,7 +49,7 @@ def missing_time_reason(
     dwell: int = 1,
     stopped_at: float | None = None,
 ) -> str | None:
-    """Why :func:`convergence_time` (with the same arguments) is NaN, as a sentence; None when it
+    """Why :func:`first_time_below` (with the same arguments) is NaN, as a sentence; None when it
     is a time. ``stopped_at``: the time [s] a trajectory that did not reach the horizon stopped."""
     if stopped_at is not None:
         return f"the trajectory stopped at t = {stopped_at:.6g} s, before the horizon"
@@ -105,43 +110,41 @@ def trajectory_metrics(
 ) -> dict[str, float | str | None]:
     """Metrics of one trajectory: ``t`` (N,), ``x`` (N, n), ``u`` (N,), ``reference`` (N, n).
 
-    Keys: ``delay_error_convergence_time`` and ``_after_on``, ``delay_error_steady_rms``,
-    ``periodicity_error_max``, ``periodicity_time_missing_reason``, ``u_rms``, ``u_peak``,
-    ``u_steady_rms`` and, with a reference, ``tracking_convergence_time`` and ``_after_on``,
-    ``tracking_steady_rms``, ``steady_state_error_max``, ``convergence_time_missing_reason``
-    (None when the time is there). ``stopped_at``: the time [s] the trajectory stopped, None if
-    it reached the horizon."""
+    Keys, those of :func:`fomc.metrics.in_kernel.summarize` (see the module docstring):
+    ``periodicity_time``, ``periodicity_error``, ``periodicity_error_max``, ``control_rms``,
+    ``control_peak``, ``control_steady_rms``, ``state_peak`` and, with a reference,
+    ``convergence_time``, ``steady_state_error``, ``steady_state_error_max``; times in s after
+    switch-on. With each time its ``*_missing_reason`` (None when the time is there).
+    ``stopped_at``: the time [s] the trajectory stopped, None if it reached the horizon."""
     delay = delay_error(x, delay_steps)
     dwell = steady_periods * delay_steps  # converged: below the tolerance over the steady window
     window = slice(max(0, t.shape[0] - dwell), t.shape[0])
     on = t >= t_on - 1e-12
     out = {
-        "delay_error_convergence_time": convergence_time(t, delay, tolerance, t_on, dwell),
-        "delay_error_steady_rms": _rms(delay[window]),
+        "periodicity_time": first_time_below(t, delay, tolerance, t_on, dwell) - t_on,
+        "periodicity_error": _rms(delay[window]),
         "periodicity_error_max": _max(delay[window]),
+        "control_rms": _rms(u[on]),
+        "control_peak": _max(np.abs(u[on])),
+        "control_steady_rms": _rms(u[window]),
+    }
+    reasons = {
         "periodicity_time_missing_reason": missing_time_reason(
             t, delay, tolerance, t_on, dwell, stopped_at
-        ),
-        "u_rms": _rms(u[on]),
-        "u_peak": _max(np.abs(u[on])),
-        "u_steady_rms": _rms(u[window]),
+        )
     }
     if reference is not None:
         tracking = np.linalg.norm(x - reference, axis=1)
-        out["tracking_convergence_time"] = convergence_time(t, tracking, tolerance, t_on, dwell)
-        out["tracking_steady_rms"] = _rms(tracking[window])
+        out["convergence_time"] = first_time_below(t, tracking, tolerance, t_on, dwell) - t_on
+        out["steady_state_error"] = _rms(tracking[window])
         out["steady_state_error_max"] = _max(tracking[window])
-        out["convergence_time_missing_reason"] = missing_time_reason(
+        reasons["convergence_time_missing_reason"] = missing_time_reason(
             t, tracking, tolerance, t_on, dwell, stopped_at
         )
     if stopped_at is not None:  # as in the table: a stopped trajectory has no metrics
-        for key, value in out.items():
-            if isinstance(value, float):
-                out[key] = math.nan
-    for key in ("delay_error_convergence_time", "tracking_convergence_time"):
-        if key in out:
-            out[key.replace("_time", "_after_on")] = out[key] - t_on
-    return out
+        out = dict.fromkeys(out, math.nan)
+    out["state_peak"] = _max(np.abs(x))  # how far it went, stopped or not
+    return {**out, **reasons}
 
 
 def _rms(values: np.ndarray) -> float:

@@ -1,8 +1,8 @@
 """A closed loop's metrics computed inside the kernel as it runs: no time series is kept.
 
-The definitions are those of :mod:`fomc.metrics.from_series` (which computes them from stored
-series, for ``fomc simulate``); ``tests/test_loop_metrics.py`` checks that both agree on the same
-runs:
+The names, units and definitions are the vocabulary's (:mod:`fomc.metrics`), those of
+:mod:`fomc.metrics.from_series` (which computes them from stored series, for ``fomc simulate``);
+``tests/test_loop_metrics.py`` checks that both agree on the same runs:
 
 - periodicity error ||x(t) - x(t - T)||_2 over the plant states (undefined for t < T: counted as
   above the tolerance), tracking error ||x(t) - x*(t)||_2 to a reference orbit; "below the
@@ -10,7 +10,9 @@ runs:
   fomc.metrics.from_series;
 - ``*_time``: the first grid time t >= t_on after which the error stays below the tolerance until
   t_end, over at least the last ``dwell`` grid points (NaN otherwise, or if the trajectory
-  stopped);
+  stopped). :func:`summarize` gives it from t = 0; the vocabulary's ``convergence_time`` and
+  ``periodicity_time`` (the table's columns, metrics.json's keys) are that minus t_on, the
+  subtraction done by :func:`fomc.study.run.run_chunk`;
 - ``steady_state_error``, ``periodicity_error``: RMS over the steady window (the last
   ``steady_steps`` grid points, steps n_steps + 1 - steady_steps .. n_steps); ``*_max``: the
   maximum over the same points. Both skip the points of the window with t < T, where the
@@ -156,7 +158,9 @@ def summarize(
     study's table: ``periodicity_time``, ``periodicity_error`` (RMS), ``periodicity_error_max``,
     ``control_rms``, ``control_peak``, ``control_steady_rms``, ``state_peak`` and, where a
     trajectory has a reference, ``convergence_time``, ``steady_state_error`` (RMS),
-    ``steady_state_error_max`` (times in s from t = 0; see the module docstring).
+    ``steady_state_error_max`` (see the module docstring). The two times are in s from t = 0:
+    :func:`fomc.study.run.run_chunk` subtracts t_on to give the vocabulary's (after switch-on)
+    values, which :func:`fomc.metrics.from_series.trajectory_metrics` returns directly.
 
     NaN for every trajectory that did not reach the final time (``state_peak`` excepted).
     ``has_reference``: whether the tracking error had a reference, for all (bool) or per

@@ -1,6 +1,8 @@
 """The figures of ``fomc simulate``, mirroring the paper's: states with the UPO dashed, u and S,
 k_hat, the tracking errors e1, e2 of every controller, and (not in the paper) both errors on a log
-scale, which is where convergence and steady state can be read. A figure (or panel) is drawn only
+scale, which is where convergence and steady state can be read (the errors named as in
+:mod:`fomc.metrics`: the tracking error behind ``convergence_time``, the periodicity error behind
+``periodicity_time``). A figure (or panel) is drawn only
 when some controller has data for it: no k_hat figure without an adaptive controller, no S panel
 without a sliding variable, no tracking errors without a target UPO."""
 
@@ -93,7 +95,7 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
                 part["tracking_error"],
                 lw=0.8,
                 color=COLOURS.get(name),
-                label=f"{name}: ||x - x*||",
+                label=f"{name}: tracking error ||x - x*||",
             )
         ax.semilogy(
             part["t"],
@@ -101,10 +103,10 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
             lw=0.6,
             ls="--",
             color=COLOURS.get(name),
-            label=f"{name}: ||x(t) - x(t-T)||",
+            label=f"{name}: periodicity error ||x(t) - x(t-T)||",
         )
-    ax.axhline(r["tolerance"], color="tab:blue", lw=0.6, ls=":")
-    ax.set_ylabel("error")
+    ax.axhline(r["tolerance"], color="tab:blue", lw=0.6, ls=":", label="tolerance")
+    ax.set_ylabel("error [state units]")
     ax.legend(fontsize=7, ncol=2)
     finish(fig, ax, "errors_log.png")
     return paths

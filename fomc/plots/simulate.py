@@ -95,7 +95,7 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
                 part["tracking_error"],
                 lw=0.8,
                 color=COLOURS.get(name),
-                label=f"{name}: tracking error ||x - x*||",
+                label=f"{name}: tracking",
             )
         ax.semilogy(
             part["t"],
@@ -103,9 +103,13 @@ def plot_simulation(result, out_dir: Path) -> list[Path]:
             lw=0.6,
             ls="--",
             color=COLOURS.get(name),
-            label=f"{name}: periodicity error ||x(t) - x(t-T)||",
+            label=f"{name}: periodicity",
         )
-    ax.axhline(r["tolerance"], color="tab:blue", lw=0.6, ls=":", label="tolerance")
+    ax.axhline(r["tolerance"], color="tab:blue", lw=0.6, ls=":")
+    errors = "periodicity error ||x(t) - x(t - T)|| (dashed), the tolerance dotted"
+    if "tracking_error" in frame:
+        errors = f"tracking error ||x - x*|| (solid), {errors}"
+    ax.set_title(errors, fontsize=8)
     ax.set_ylabel("error [state units]")
     ax.legend(fontsize=7, ncol=2)
     finish(fig, ax, "errors_log.png")

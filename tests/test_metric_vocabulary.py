@@ -4,6 +4,7 @@ study's table and a fresh fomc simulate run are checked in tests/test_study.py a
 tests/test_simulate.py)."""
 
 import importlib
+import json
 import re
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from fomc.metrics import METRICS, METRICS_JSON, OUTPUTS, SERIES, TABLE, lookup, 
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_TABLES = sorted((ROOT / "reports").glob("*/trajectories.parquet"))
+SHIPPED_SIMULATIONS = sorted((ROOT / "reports" / "paper").rglob("metrics.json"))
 
 
 def _resolve(path: str):
@@ -88,3 +90,15 @@ def test_every_name_of_the_table_is_in_some_shipped_table():
         if TABLE in metric.outputs:
             assert any(metric.matches(column) for column in columns), metric.name
 
+
+def test_every_key_of_a_shipped_simulation_is_in_the_vocabulary():
+    """reports/paper/*/metrics.json (written by reports/paper/run.sh): every key is named, and
+    every key of metrics.json in the vocabulary is in one of them."""
+    assert SHIPPED_SIMULATIONS
+    seen = set()
+    for path in SHIPPED_SIMULATIONS:
+        for controller, block in json.loads(path.read_text())["controllers"].items():
+            unknown = [key for key in block if lookup(key, METRICS_JSON) is None]
+            assert unknown == [], (str(path), controller)
+            seen |= set(block)
+    assert seen == set(vocabulary.names(METRICS_JSON))

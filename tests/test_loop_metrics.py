@@ -21,13 +21,7 @@ SHARED = (
     "steady_state_error", "steady_state_error_max", "control_rms", "control_peak",
     "control_steady_rms", "state_peak",
 )  # fmt: skip
-TIMES = ("periodicity_time", "convergence_time")  # summarize: from t = 0; the names: after t_on
-
-
-def _online(summary: dict, name: str, t_on: float):
-    """The in-kernel value of ``name`` as the table has it (a time after switch-on, as
-    fomc.study.run.run_chunk makes it)."""
-    return summary[name] - t_on if name in TIMES else summary[name]
+TIMES = ("periodicity_time", "convergence_time")  # s after switch-on, both ways
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +44,7 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
     assert run.ok.all()
     t_on = switch_on_time(settings, plant, period)
     online = loop_metrics.summarize(
-        run, dt=inputs["dt"], first_on=loop_metrics.on_step(t_on, inputs["dt"]),
+        run, dt=inputs["dt"], t_on=t_on,
         has_reference=True, dwell=STEADY_PERIODS * delay_steps,
     )  # fmt: skip
     for b in range(run.batch):
@@ -64,7 +58,7 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
         assert set(online) == set(SHARED)
         for name in SHARED:
             expected = offline[name]
-            got = _online(online, name, t_on)[b]
+            got = online[name][b]
             if np.isnan(expected):
                 assert np.isnan(got), (name, b)
             elif name in TIMES:
@@ -110,7 +104,7 @@ def test_a_diverging_trajectory_is_a_row_with_its_status(setup):
     assert list(run.status) == [Status.OK, Status.OUT_OF_BOUNDS, Status.OK]
     t_on = switch_on_time(Linear(), plant, period)
     online = loop_metrics.summarize(
-        run, dt=inputs["dt"], first_on=loop_metrics.on_step(t_on, inputs["dt"]), has_reference=True
+        run, dt=inputs["dt"], t_on=t_on, has_reference=True
     )
     assert np.isnan(online["convergence_time"][1]) and np.isnan(online["control_rms"][1])
     for name in ("steady_state_error_max", "periodicity_error_max"):
@@ -150,7 +144,7 @@ def test_the_steady_window_ends_on_the_engines_last_step(setup):
     assert (counts == steady_steps).all()
     t_on = switch_on_time(Linear(), plant, period)
     online = loop_metrics.summarize(
-        run, dt=dt, first_on=loop_metrics.on_step(t_on, dt), has_reference=True,
+        run, dt=dt, t_on=t_on, has_reference=True,
         dwell=steady_steps,
     )  # fmt: skip
     offline = trajectory_metrics(

@@ -228,15 +228,15 @@ def _convergence_time(last_above, first_on: int, n_steps: int, dt: float, dwell:
 
 
 def summarize(
-    solution, *, dt: float, first_on: int, has_reference, dwell: int = 1
+    solution, *, dt: float, t_on: float, has_reference, dwell: int = 1
 ) -> dict[str, np.ndarray]:
     """Per-trajectory metrics (arrays of shape (B,)) from a run's observed values, named as in a
     study's table: ``periodicity_time``, ``periodicity_error`` (RMS), ``periodicity_error_max``,
     ``control_rms``, ``control_peak``, ``control_steady_rms``, ``state_peak`` and, where a
     trajectory has a reference, ``convergence_time``, ``steady_state_error`` (RMS),
-    ``steady_state_error_max`` (see the module docstring). The two times are in s from t = 0:
-    :func:`fomc.study.run.run_chunk` subtracts t_on to give the vocabulary's (after switch-on)
-    values, which :func:`fomc.metrics.from_series.trajectory_metrics` returns directly.
+    ``steady_state_error_max`` (see the module docstring). The two times are in s after the
+    switch-on ``t_on`` [s], as the vocabulary (and
+    :func:`fomc.metrics.from_series.trajectory_metrics`) has them.
 
     NaN for every trajectory that did not reach the final time (``state_peak`` excepted).
     ``has_reference``: whether the tracking error had a reference, for all (bool) or per
@@ -245,6 +245,7 @@ def summarize(
     values = {name: solution.observed[:, index] for index, name in enumerate(NAMES)}
     done = solution.status == 0
     n_steps = solution.n_steps
+    first_on = on_step(t_on, dt)
 
     def rms(total, count):
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -253,7 +254,8 @@ def summarize(
     out = {
         "periodicity_time": _convergence_time(
             values["periodicity_last_above"], first_on, n_steps, dt, dwell
-        ),
+        )
+        - t_on,
         "periodicity_error": rms(
             values["steady_periodicity_sq"], values["steady_periodicity_count"]
         ),
@@ -268,7 +270,7 @@ def summarize(
     if referenced.any():
         out["convergence_time"] = np.where(
             referenced,
-            _convergence_time(values["tracking_last_above"], first_on, n_steps, dt, dwell),
+            _convergence_time(values["tracking_last_above"], first_on, n_steps, dt, dwell) - t_on,
             np.nan,
         )
         out["steady_state_error"] = np.where(

@@ -175,13 +175,12 @@ def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.Da
             save_every=step_count(cell.t_end, cell.dt),
         )  # fmt: skip
         kernel_seconds += solution.wall_seconds
-        first_on = loop_metrics.on_step(controller.t_on, cell.dt)
-        metrics = loop_metrics.summarize(
-            solution, dt=cell.dt, first_on=first_on, has_reference=found, dwell=cell.steady_steps
-        )
         # times after switch-on: what a comparison across switch-on times needs
+        metrics = loop_metrics.summarize(
+            solution, dt=cell.dt, t_on=controller.t_on, has_reference=found,
+            dwell=cell.steady_steps,
+        )  # fmt: skip
         convergence = metrics.get("convergence_time", np.full(solution.batch, np.nan))
-        convergence = convergence - controller.t_on
         k_hat = np.full(solution.batch, np.nan)
         if "k_hat" in solution.state_names:
             k_hat = solution.final_state[:, solution.state_names.index("k_hat")]
@@ -194,7 +193,7 @@ def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.Da
             "reference_found": found,
             "converged": np.isfinite(convergence),
             "convergence_time": convergence,
-            "periodicity_time": metrics["periodicity_time"] - controller.t_on,
+            "periodicity_time": metrics["periodicity_time"],
             "steady_state_error": metrics.get(
                 "steady_state_error", np.full(solution.batch, np.nan)
             ),

@@ -1,11 +1,12 @@
 """The controllers, by name: ``adaptive`` (Theorem 1), ``linear`` (after Rahimi et al. 2012),
-``pyragas`` (classical delayed feedback) and ``none`` (open loop). Adding one: a module with a
-:class:`~fomc.model.controllers.base.Controller` subclass and an entry in ``_REGISTRY``."""
+``pyragas`` (classical delayed feedback) and ``none`` (open loop), then those installed packages
+declare under the entry-point group ``fomc.controllers`` (:mod:`fomc.model.registry`). Adding
+one: a module with a :class:`~fomc.model.controllers.base.Controller` subclass whose ``name`` is
+its registered name, declared as an entry point of your own package or, inside fomc, one entry in
+``_REGISTRY``."""
 
-from importlib import import_module
-
-from fomc.errors import FomcInputError
 from fomc.model.controllers.base import Controller
+from fomc.model.registry import Registry
 
 _REGISTRY = {
     "adaptive": "fomc.model.controllers.adaptive:Adaptive",
@@ -14,16 +15,21 @@ _REGISTRY = {
     "none": "fomc.model.controllers.none:OpenLoop",
 }
 
+CONTROLLERS = Registry(
+    group="fomc.controllers", field="controller", kind="controller", builtins=_REGISTRY,
+    accepts=lambda obj: isinstance(obj, type) and issubclass(obj, Controller),
+    expected="a subclass of fomc.model.controllers.base.Controller", sort_names=False,
+)  # fmt: skip
+
 
 def controller_names() -> list[str]:
-    return list(_REGISTRY)
+    return CONTROLLERS.names()
 
 
 def controller_class(name: str) -> type[Controller]:
-    if name not in _REGISTRY:
-        raise FomcInputError("controller", name, ", ".join(controller_names()))
-    module, attribute = _REGISTRY[name].split(":")
-    return getattr(import_module(module), attribute)
+    """The controller class ``name``; an unknown name or a plugin that does not load is a
+    :class:`~fomc.errors.FomcInputError` naming ``controller``."""
+    return CONTROLLERS.get(name)
 
 
-__all__ = ["Controller", "controller_class", "controller_names"]
+__all__ = ["CONTROLLERS", "Controller", "controller_class", "controller_names"]

@@ -21,7 +21,8 @@ engine, the harmonic-balance orbit search, the gain rule of the linear controlle
    disturbance), the defaults of ``fomc simulate``; ``scenarios``: named overrides of
    ``alpha``, ``period`` and ``constants`` (the paper's printed values, a chaotic variant, ...).
 
-Then add one line to ``_REGISTRY`` in :mod:`fomc.model.plants`. ``fomc/model/plants/duffing.py``
+Then declare it: an entry point ``fomc.plants`` of your own package (``examples/fomc-van-der-pol``),
+or one line in ``_REGISTRY`` of :mod:`fomc.model.plants`. ``fomc/model/plants/duffing.py``
 is the worked example.
 """
 

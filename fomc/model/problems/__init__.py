@@ -2,15 +2,14 @@
 oscillator, and a 9-state delayed system the benchmark uses.
 
 Adding a problem: one module defining a :class:`~fomc.engine.problem.FractionalProblem`, and one
-entry in ``_REGISTRY`` below.
+entry in ``_REGISTRY`` below, or an entry point of your own package in the group
+``fomc.problems`` (:mod:`fomc.model.registry`).
 """
 
 from __future__ import annotations
 
-from importlib import import_module
-
 from fomc.engine.problem import FractionalProblem
-from fomc.errors import FomcInputError
+from fomc.model.registry import Registry
 
 _REGISTRY = {
     "relaxation": "fomc.model.problems.relaxation:RELAXATION",
@@ -18,13 +17,16 @@ _REGISTRY = {
     "delayed_duffing9": "fomc.model.problems.delayed_duffing9:DELAYED_DUFFING9",
 }
 
+PROBLEMS = Registry(
+    group="fomc.problems", field="problem", kind="problem", builtins=_REGISTRY,
+    accepts=lambda obj: isinstance(obj, FractionalProblem),
+    expected="a fomc.engine.problem.FractionalProblem",
+)  # fmt: skip
+
 
 def problem_names() -> list[str]:
-    return sorted(_REGISTRY)
+    return PROBLEMS.names()
 
 
 def get_problem(name: str) -> FractionalProblem:
-    if name not in _REGISTRY:
-        raise FomcInputError("problem", name, ", ".join(problem_names()))
-    module, attribute = _REGISTRY[name].split(":")
-    return getattr(import_module(module), attribute)
+    return PROBLEMS.get(name)

@@ -107,6 +107,8 @@ class Registry:
                 plugin = Plugin(entry_point.name, entry_point.value, self.group,
                                 _package(entry_point), entry_point)  # fmt: skip
                 found.setdefault(plugin.name, []).append(plugin)
+            for declared in found.values():  # messages name the packages in a fixed order
+                declared.sort(key=lambda plugin: plugin.package)
             self._plugins = found
         return self._plugins
 

@@ -98,10 +98,18 @@ class Registry:
     def plugins(self) -> dict[str, list[Plugin]]:
         """Name -> the entry points declaring it (read once, cached: :meth:`forget` reads
         again). One that points at exactly fomc's own object of that name is left out: fomc
-        declaring its built-ins some day is no collision."""
+        declaring its built-ins some day is no collision. Metadata that cannot be read is a
+        FomcInputError."""
         if self._plugins is None:
             found: dict[str, list[Plugin]] = {}
-            for entry_point in metadata.entry_points(group=self.group):
+            try:
+                entry_points = list(metadata.entry_points(group=self.group))
+            except Exception as error:  # an installed package's entry_points.txt is malformed
+                raise FomcInputError(
+                    self.field, f"the installed packages' entry points ({self.group})",
+                    f"readable package metadata ({_one_line(f'{type(error).__name__}: {error}')})",
+                ) from None  # fmt: skip
+            for entry_point in entry_points:
                 if self.builtins.get(entry_point.name) == entry_point.value.replace(" ", ""):
                     continue
                 plugin = Plugin(entry_point.name, entry_point.value, self.group,

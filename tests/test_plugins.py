@@ -346,7 +346,7 @@ def test_a_plugin_that_does_not_give_its_kind_is_one_line_naming_the_entry_point
                             " fomc-test-plugins 0.1.0: rename it there or uninstall that package"),
         (CONTROLLERS, "adaptive", "'adaptive' is fomc's own controller and also the entry point "
                                   "adaptive = 'fomc_test_plugins.wrong:Quiet'"),
-        (PLANTS, "twin", "'twin' is declared twice: the entry point twin = "
+        (PLANTS, "twin", "'twin' is declared by 2 packages: the entry point twin = "
                          "'fomc_test_plugins.wrong:MISNAMED' (group fomc.plants) of the package "
                          "fomc-test-plugins 0.1.0 and the entry point twin = 'fomc_test_twin:TWIN'"
                          " (group fomc.plants) of the package fomc-test-twin 2.0: uninstall one"),

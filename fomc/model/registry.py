@@ -155,7 +155,7 @@ class Registry:
         if not declared:
             raise FomcInputError(self.field, name, ", ".join(self.names()))
         if len(declared) > 1:
-            self._refuse(name, f"{name!r} is declared twice: "
+            self._refuse(name, f"{name!r} is declared by {len(declared)} packages: "
                          + " and ".join(p.where() for p in declared)
                          + ": uninstall one of those packages")  # fmt: skip
         return self._load(declared[0])

@@ -72,7 +72,7 @@ def _setup(arch: str) -> _Setup:
     plant = get_plant("duffing")
     period = plant.forcing_period()
     dt, _ = adjusted_step(period, STEP)
-    disturbance = Disturbance.from_mapping(plant.paper["disturbance"])
+    disturbance = plant.defaults.disturbance
     return _Setup(plant, Adaptive(), period, dt, disturbance, arch)
 
 

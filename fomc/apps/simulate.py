@@ -219,9 +219,9 @@ def _inputs(config: SimulationConfig) -> _Inputs:
         "initial_state", plant.initial_state if config.initial_state is None
         else config.initial_state, plant.n, high=limits.MAX_STATE,
     )  # fmt: skip
-    disturbance = config.disturbance or Disturbance.from_mapping(plant.paper["disturbance"])
+    disturbance = config.disturbance or plant.defaults.disturbance
     dt_requested = check_number(
-        "dt", plant.paper.get("dt", 0.005) if config.dt is None else config.dt,
+        "dt", plant.defaults.dt if config.dt is None else config.dt,
         low=period / limits.MAX_STEPS_PER_PERIOD, high=period,
     )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)

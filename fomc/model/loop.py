@@ -41,10 +41,10 @@ NO_SATURATION = -1.0
 
 
 def switch_on_time(settings: Controller, plant: Plant, period: float) -> float:
-    """``settings.t_on``, or the paper's default ``t_on_periods`` (4) periods T."""
+    """``settings.t_on``, or the plant's default ``plant.defaults.t_on_periods`` periods T."""
     if settings.t_on is not None:
         return float(settings.t_on)
-    return plant.paper.get("t_on_periods", 4) * period
+    return plant.defaults.t_on(period)
 
 
 #: The loop's own block: the delay T in whole steps and in seconds, the switch-on time [s] and

@@ -602,8 +602,8 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         data.get("time", {}), "time", ("dt", "t_end", "control_on"), required=("t_end",)
     )
     dt_requested = check.number(
-        time_spec.get("dt", plant.paper.get("dt", 0.005)), "time.dt",
-        low=period / MAX_STEPS_PER_PERIOD, high=period, default=min(0.005, period),
+        time_spec.get("dt", plant.defaults.dt), "time.dt",
+        low=period / MAX_STEPS_PER_PERIOD, high=period, default=min(plant.defaults.dt, period),
     )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)
     t_end = dt
@@ -615,7 +615,7 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
                         full_memory=False)  # fmt: skip
         except FomcInputError as error:
             check.errors.append(error)
-    control_on_given = time_spec.get("control_on", f"{plant.paper.get('t_on_periods', 4)}T")
+    control_on_given = time_spec.get("control_on", f"{plant.defaults.t_on_periods}T")
     control_on = _time(check, control_on_given, "time.control_on", period)
     times_fit = not (check.failed("time.t_end") or check.failed("time.control_on"))
     if times_fit and t_end <= control_on:

@@ -57,7 +57,7 @@ def switch(s, kind, delta):
 @dataclass(frozen=True)
 class Adaptive(Controller):
     """Settings of the ADFC. ``gamma``, ``theta_hat0``, ``k_hat0``, ``gamma_k`` default to the
-    paper's values for the plant (``plant.paper``)."""
+    paper's values for the plant (``plant.defaults``)."""
 
     name: ClassVar[str] = "adaptive"
 
@@ -93,19 +93,19 @@ class Adaptive(Controller):
         ]  # fmt: skip
 
     def resolved(self, plant) -> "Adaptive":
-        """These settings with the plant's paper defaults filled in."""
+        """These settings with the plant's paper defaults (``plant.defaults``, a
+        :class:`~fomc.model.plants.base.PlantDefaults`) filled in; a plant without a paper value
+        leaves the setting None, which :meth:`check` refuses."""
         from dataclasses import replace
 
-        paper = plant.paper
+        paper = plant.defaults
         return replace(
             self,
             eta=self.eta if self.eta is not None else (4.0,) * plant.n,
-            gamma=self.gamma if self.gamma is not None else tuple(paper["gamma"]),
-            gamma_k=self.gamma_k if self.gamma_k is not None else float(paper["gamma_k"]),
-            theta_hat0=self.theta_hat0
-            if self.theta_hat0 is not None
-            else tuple(paper["theta_hat0"]),
-            k_hat0=self.k_hat0 if self.k_hat0 is not None else float(paper["k_hat0"]),
+            gamma=self.gamma if self.gamma is not None else paper.gamma,
+            gamma_k=self.gamma_k if self.gamma_k is not None else paper.gamma_k,
+            theta_hat0=self.theta_hat0 if self.theta_hat0 is not None else paper.theta_hat0,
+            k_hat0=self.k_hat0 if self.k_hat0 is not None else paper.k_hat0,
         )
 
     def check(self, plant, alpha: float | None = None) -> None:

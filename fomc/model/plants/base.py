@@ -17,9 +17,11 @@ engine, the harmonic-balance orbit search, the gain rule of the linear controlle
    orbit search uses the forcing period's symmetry). Optionally ``admissible(x) -> i32``: 0
    while the state is in the model's domain, else a
    :class:`~fomc.engine.status.Status` code >= 16 (the Gyro's regressor is singular at |x1| = pi).
-5. ``paper``: the paper's choices for this plant (theta_hat(0), k_hat(0), gamma, gamma_k,
-   disturbance), the defaults of ``fomc simulate``; ``scenarios``: named overrides of
-   ``alpha``, ``period`` and ``constants`` (the paper's printed values, a chaotic variant, ...).
+5. ``defaults``: a :class:`PlantDefaults`, the paper's choices for this plant (the step dt, the
+   switch-on after ``t_on_periods`` periods, the disturbance, the adaptive law's theta_hat(0),
+   k_hat(0), gamma, gamma_k): the defaults of every command and study, filled in by
+   :func:`fomc.model.setup.resolve_setup`; ``scenarios``: named overrides of ``alpha``, ``period``
+   and ``constants`` (the paper's printed values, a chaotic variant, ...).
 
 Then add one line to ``_REGISTRY`` in :mod:`fomc.model.plants`. ``fomc/model/plants/duffing.py``
 is the worked example.
@@ -34,6 +36,7 @@ import taichi as ti
 
 from fomc.engine import runtime  # noqa: F401  (configures Taichi before any ti.func is made)
 from fomc.engine.runtime import ensure_runtime
+from fomc.model.disturbance import Disturbance
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,47 @@ class Scenario:
     period: float
     constants: tuple[float, ...]
     note: str = ""
+
+
+@dataclass(frozen=True)
+class PlantDefaults:
+    """The paper's choices for one plant: what a run of it uses where the user says nothing.
+
+    ``dt``: the requested step [s] (adjusted to T / round(T / dt)); ``t_on_periods``: the
+    controller switches on at t_on = t_on_periods T; ``disturbance``: d(t); ``theta_hat0``,
+    ``k_hat0``, ``gamma``, ``gamma_k``: the adaptive law's initial estimates and adaptation rates
+    (None: the plant has no paper value, and the adaptive controller needs them given)."""
+
+    dt: float = 0.005
+    t_on_periods: int = 4
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    theta_hat0: tuple[float, ...] | None = None
+    k_hat0: float | None = None
+    gamma: tuple[float, ...] | None = None
+    gamma_k: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.dt, float) and np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"PlantDefaults.dt: {self.dt!r}, expected a float > 0")
+        if isinstance(self.t_on_periods, bool) or not isinstance(self.t_on_periods, int) or (
+            self.t_on_periods < 0
+        ):
+            raise ValueError(f"PlantDefaults.t_on_periods: {self.t_on_periods!r}, an integer >= 0")
+        if not isinstance(self.disturbance, Disturbance):
+            raise ValueError("PlantDefaults.disturbance: a fomc.model.disturbance.Disturbance")
+        for name in ("theta_hat0", "gamma"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, tuple(float(v) for v in value))
+        for name in ("k_hat0", "gamma_k"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, float(value))
+
+    def t_on(self, period: float) -> float:
+        """The default switch-on [s]: ``t_on_periods`` periods T (the one rule; read by
+        :func:`fomc.model.loop.switch_on_time` and :func:`fomc.model.setup.resolve_setup`)."""
+        return self.t_on_periods * period
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,7 +107,7 @@ class Plant:
     period: float
     alpha: float
     initial_state: tuple[float, ...]
-    paper: Mapping[str, Any] = field(default_factory=dict)
+    defaults: PlantDefaults = field(default_factory=PlantDefaults)
     scenarios: Mapping[str, Scenario] = field(default_factory=dict)
     admissible: Callable | None = None
     forcing_constant: str | None = None
@@ -76,6 +120,10 @@ class Plant:
             raise ValueError(f"{self.name}: constants and constant_names differ in length")
         if len(self.initial_state) != self.n:
             raise ValueError(f"{self.name}: initial_state needs {self.n} entries")
+        for name in ("theta_hat0", "gamma"):
+            value = getattr(self.defaults, name)
+            if value is not None and len(value) != len(self.theta):
+                raise ValueError(f"{self.name}: defaults.{name} needs {len(self.theta)} entries")
 
     @property
     def m(self) -> int:

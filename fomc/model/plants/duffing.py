@@ -12,7 +12,8 @@ import math
 
 import taichi as ti
 
-from fomc.model.plants.base import Plant, Scenario
+from fomc.model.disturbance import Disturbance
+from fomc.model.plants.base import Plant, PlantDefaults, Scenario
 
 
 @ti.func
@@ -45,16 +46,16 @@ DUFFING = Plant(
     alpha=0.98,
     initial_state=(0.15, 0.1),
     forcing_constant="w",
-    paper={
-        "theta_hat0": (-1.5, 1.5, 0.2, 0.5),
-        "k_hat0": 0.1,
-        "gamma": (5.0, 5.0, 5.0, 5.0),
-        "gamma_k": 1.0,
+    defaults=PlantDefaults(
+        theta_hat0=(-1.5, 1.5, 0.2, 0.5),
+        k_hat0=0.1,
+        gamma=(5.0, 5.0, 5.0, 5.0),
+        gamma_k=1.0,
         # d(t) = 0.2 cos 2t = 0.2 sin(2t + pi/2), k = 0.2
-        "disturbance": {"bias": 0.0, "tones": ((0.2, 2.0, math.pi / 2),)},
-        "dt": 0.005,
-        "t_on_periods": 4,
-    },
+        disturbance=Disturbance(bias=0.0, tones=((0.2, 2.0, math.pi / 2),)),
+        dt=0.005,
+        t_on_periods=4,
+    ),
     scenarios={
         "paper": Scenario(
             "paper", 0.98, 2.0 * math.pi, (1.0,), "the controlled equations, a = 0.98"

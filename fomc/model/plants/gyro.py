@@ -18,7 +18,8 @@ import math
 import taichi as ti
 
 from fomc.engine.status import Status
-from fomc.model.plants.base import Plant, Scenario
+from fomc.model.disturbance import Disturbance
+from fomc.model.plants.base import Plant, PlantDefaults, Scenario
 
 _SINGULAR = int(Status.SINGULAR)
 
@@ -64,16 +65,16 @@ GYRO = Plant(
     initial_state=(0.15, 0.1),
     forcing_constant="omega",
     admissible=admissible,
-    paper={
+    defaults=PlantDefaults(
         # copied verbatim from the Duffing example by the paper (NOTES.md)
-        "theta_hat0": (-1.5, 1.5, 0.2, 0.5),
-        "k_hat0": 0.1,
-        "gamma": (2.0, 2.0, 2.0, 2.0),
-        "gamma_k": 2.0,
-        "disturbance": {"bias": 0.0, "tones": ((0.1, 1.0, 0.0),)},  # d = 0.1 sin t, k = 0.1
-        "dt": 0.005,
-        "t_on_periods": 4,
-    },
+        theta_hat0=(-1.5, 1.5, 0.2, 0.5),
+        k_hat0=0.1,
+        gamma=(2.0, 2.0, 2.0, 2.0),
+        gamma_k=2.0,
+        disturbance=Disturbance(bias=0.0, tones=((0.1, 1.0, 0.0),)),  # d = 0.1 sin t, k = 0.1
+        dt=0.005,
+        t_on_periods=4,
+    ),
     scenarios={
         "paper": Scenario(
             "paper",

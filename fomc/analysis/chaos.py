@@ -48,6 +48,7 @@ from fomc.engine.status import Status, describe
 from fomc.errors import FomcInputError
 from fomc.io.json_output import plain, write_atomic, write_json
 from fomc.model.plants.base import Plant, named_values
+from fomc.model.setup import default_dt
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -291,7 +292,7 @@ def chaos_test(
     constants: Any = None,
     theta: Any = None,
     initial_state: Any = None,
-    dt: float = 0.005,
+    dt: float | None = None,
     t_end: float = 600.0,
     transient: float = 300.0,
     separation: float = 1e-8,
@@ -308,8 +309,9 @@ def chaos_test(
     """Is the open loop of ``plant`` (u = 0, d = 0) chaotic from ``initial_state``?
 
     ``constants``/``theta``: None (the plant's), a full sequence, or a mapping of overrides by
-    name. ``period``: the forcing period T_f [s] (default 2 pi / omega or 2 pi / w). ``dt`` is
-    adjusted so that T_f is a whole number of steps. Everything runs from t = 0 in one batch of
+    name. ``period``: the forcing period T_f [s] (default 2 pi / omega or 2 pi / w). ``dt`` (default
+    the plant's, :func:`fomc.model.setup.default_dt`) is adjusted so that T_f is a whole number of
+    steps. Everything runs from t = 0 in one batch of
     ``pairs + 1`` trajectories; indicators use [transient, t_end]. See the module docstring.
     """
     alpha = _finite("alpha", alpha)
@@ -329,7 +331,7 @@ def chaos_test(
     if not 0 < separation < 1e-2:
         raise FomcInputError("separation", separation, "0 < separation < 1e-2")
     t_f = forcing_period(plant, constants, period)
-    dt_used, steps_per_period, save_every = _grid(t_f, dt)
+    dt_used, steps_per_period, save_every = _grid(t_f, default_dt(plant) if dt is None else dt)
     per_period = steps_per_period // save_every
     if t_end - transient < 4 * t_f:
         raise FomcInputError(
@@ -574,7 +576,7 @@ def bifurcation(
     constants: Any = None,
     theta: Any = None,
     initial_state: Any = None,
-    dt: float = 0.005,
+    dt: float | None = None,
     t_end: float = 400.0,
     transient: float = 250.0,
     period: float | None = None,
@@ -583,8 +585,10 @@ def bifurcation(
     """Stroboscopic bifurcation diagram of x1 against ``parameter`` (a constant, a theta entry, or
     "alpha"), sampled at each value's forcing period after ``transient``; the last ``max_points``
     section points are kept. All values (x all initial states, (I, n) or (n,)) run in one batch,
-    from t = 0; alpha cannot vary within a batch, so an alpha sweep runs one batch per value."""
+    from t = 0; alpha cannot vary within a batch, so an alpha sweep runs one batch per value.
+    ``dt``: the requested step (default the plant's, :func:`fomc.model.setup.default_dt`)."""
     names = parameter_names(plant)
+    dt = default_dt(plant) if dt is None else dt
     if parameter not in names:
         raise FomcInputError("parameter", parameter, ", ".join(names))
     values = np.array(values, dtype=np.float64, ndmin=1)

@@ -35,10 +35,9 @@ from fomc.engine.reference import rhs_function, solve_reference
 from fomc.engine.runtime import ensure_runtime
 from fomc.model.controllers.adaptive import Adaptive
 from fomc.model.disturbance import Disturbance
-from fomc.model.loop import adjusted_step, closed_loop, run_loop
-from fomc.model.plants import get_plant
+from fomc.model.loop import closed_loop, run_loop
+from fomc.model.setup import LoopSetup, resolve_setup
 
-STEP = 0.005
 TOLERANCE = 1e-10
 #: Batch sizes per N: full memory costs O(N^2) per trajectory, so it runs fewer.
 FULL_BATCH = {6000: 64, 24000: 16, 96000: 2, 1000: 8, 4000: 4}
@@ -47,12 +46,30 @@ COMPRESSED_BATCH = 256
 
 @dataclass
 class _Setup:
-    plant: object
-    settings: Adaptive
-    period: float
-    dt: float
-    disturbance: Disturbance
+    loop: LoopSetup  # the paper's Duffing loop, every default filled in (each run sets its N)
+
+    # the first controller (the adaptive one) is the one sections 1-4 time
     arch: str
+
+    @property
+    def plant(self):
+        return self.loop.plant
+
+    @property
+    def settings(self) -> Adaptive:
+        return self.loop.controllers[0]
+
+    @property
+    def period(self) -> float:
+        return self.loop.period
+
+    @property
+    def dt(self) -> float:
+        return self.loop.dt
+
+    @property
+    def disturbance(self) -> Disturbance:
+        return self.loop.disturbance
 
     def initial_states(self, batch: int) -> np.ndarray:
         x0 = np.tile(self.plant.initial_state, (batch, 1))
@@ -62,18 +79,19 @@ class _Setup:
     def run(self, batch: int, n_steps: int, memory, save_every: int | None = None):
         return run_loop(
             self.plant, self.settings, initial_states=self.initial_states(batch),
-            alpha=self.plant.alpha, dt=self.dt, t_end=n_steps * self.dt,
+            alpha=self.loop.alpha, dt=self.dt, t_end=n_steps * self.dt,
             disturbances=self.disturbance, period=self.period, memory=memory,
             save_every=save_every or n_steps, arch=self.arch,
         )  # fmt: skip
 
 
 def _setup(arch: str) -> _Setup:
-    plant = get_plant("duffing")
-    period = plant.forcing_period()
-    dt, _ = adjusted_step(period, STEP)
-    disturbance = plant.defaults.disturbance
-    return _Setup(plant, Adaptive(), period, dt, disturbance, arch)
+    """The paper's scenario of the FO Duffing oscillator under the adaptive (and, for section 5,
+    the linear) controller: its order, T = 2 pi, the plant's step and disturbance
+    (:func:`fomc.model.setup.resolve_setup`)."""
+    from fomc.model.controllers.linear import Linear
+
+    return _Setup(resolve_setup("duffing", controllers=(Adaptive(), Linear())), arch)
 
 
 def _rate(setup: _Setup, batch: int, n_steps: int, memory, repeats: int = 1):
@@ -99,12 +117,12 @@ def _pycaputo_rate(setup: _Setup, n_steps: int):
     loop = closed_loop(setup.plant, Adaptive, setup.period)
     initial = loop.initial_state(setup.settings, setup.initial_states(1)[0])
     row = loop.params_row(
-        setup.settings, theta=setup.plant.theta, constants=setup.plant.constants,
+        setup.settings, theta=setup.loop.theta, constants=setup.loop.constants,
         disturbance=setup.disturbance, dt=setup.dt, context=None,
     )  # fmt: skip
     source = rhs_function(loop.problem, row, dt=setup.dt)
     method = caputo.PECE(
-        ds=(CaputoDerivative(setup.plant.alpha),) * loop.problem.n_state,
+        ds=(CaputoDerivative(setup.loop.alpha),) * loop.problem.n_state,
         control=make_fixed_controller(setup.dt, tstart=0.0, nsteps=n_steps),
         source=source, y0=(initial,), corrector_iterations=1,
     )  # fmt: skip
@@ -123,25 +141,25 @@ def _study_rates(setup: _Setup, n_steps: int, batch: int, memory) -> dict:
     the reference (and the linear controller's target)."""
     from fomc.metrics import in_kernel as loop_metrics
     from fomc.model.controllers.base import Context
-    from fomc.model.controllers.linear import Linear
     from fomc.orbits import find_orbits
 
     plant = setup.plant
+    loop = setup.loop
     orbit = find_orbits(
-        plant, alpha=plant.alpha, period=setup.period, theta=plant.theta,
-        constants=plant.constants, dt=STEP,
+        plant, alpha=loop.alpha, period=loop.period, theta=loop.nominal_theta,
+        constants=loop.constants, dt=loop.dt_requested,
     ).target  # fmt: skip
-    context = Context(orbit=orbit, alpha=plant.alpha, nominal_theta=plant.theta,
-                      constants=plant.constants)  # fmt: skip
+    context = Context(orbit=orbit, alpha=loop.alpha, nominal_theta=loop.nominal_theta,
+                      constants=loop.constants)  # fmt: skip
     observe = loop_metrics.LoopMetrics(
-        loop_metrics.MetricSettings(0.05, 3 * round(setup.period / setup.dt)), orbit
+        loop_metrics.MetricSettings(loop.tolerance, loop.steady_steps), orbit
     )
     rates = {}
-    for controller in (setup.settings, Linear()):
+    for controller in loop.controllers:  # the adaptive and the linear controller
         for count, steps in ((2, 50), (batch, n_steps)):  # compile, then measure
             solution = run_loop(
                 plant, controller, initial_states=setup.initial_states(count),
-                alpha=plant.alpha, dt=setup.dt, t_end=steps * setup.dt,
+                alpha=loop.alpha, dt=setup.dt, t_end=steps * setup.dt,
                 disturbances=setup.disturbance, period=setup.period, context=context,
                 save_every=steps, memory=memory, observe=observe,
                 arch=setup.arch,
@@ -161,7 +179,7 @@ def run_benchmark(
     write = lambda text="": print(text, file=stream, flush=True)  # noqa: E731
     n_state = closed_loop(setup.plant, Adaptive, setup.period).problem.n_state
     write(f"fomc bench: FO Duffing + adaptive controller ({n_state} states, delay T = 2 pi), "
-          f"alpha = {setup.plant.alpha}, dt = T/{round(setup.period / setup.dt)} = "
+          f"alpha = {setup.loop.alpha}, dt = T/{round(setup.period / setup.dt)} = "
           f"{setup.dt:.6f}, PECE")  # fmt: skip
     write(f"machine: {platform.processor() or platform.machine()}, {info.threads} Taichi threads, "
           f"arch = {info.arch}, Taichi {'.'.join(map(str, ti.__version__))}, "
@@ -227,12 +245,12 @@ def run_benchmark(
     start = time.perf_counter()
     loop = closed_loop(setup.plant, Adaptive, setup.period)
     row = loop.params_row(
-        setup.settings, theta=setup.plant.theta, constants=setup.plant.constants,
+        setup.settings, theta=setup.loop.theta, constants=setup.loop.constants,
         disturbance=setup.disturbance, dt=setup.dt, context=None,
     )  # fmt: skip
     initial = loop.initial_state(setup.settings, setup.initial_states(1)[0])
     _, numpy_y = solve_reference(
-        loop.problem, initial, row, alpha=setup.plant.alpha, dt=setup.dt, t_end=n_check * setup.dt
+        loop.problem, initial, row, alpha=setup.loop.alpha, dt=setup.dt, t_end=n_check * setup.dt
     )
     numpy_rate = n_check / (time.perf_counter() - start)
     results["numpy"] = numpy_rate

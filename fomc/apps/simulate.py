@@ -20,8 +20,14 @@ from fomc.metrics.from_series import convergence_time, delay_error, trajectory_m
 from fomc.model.controllers import Controller, controller_class
 from fomc.model.controllers.base import Context
 from fomc.model.disturbance import Disturbance
-from fomc.model.loop import adjusted_step, run_loop, switch_on_time
-from fomc.model.plants import get_plant
+from fomc.model.loop import run_loop
+from fomc.model.setup import (
+    DEFAULT_HARMONICS,
+    DEFAULT_ORBIT_RULE,
+    DEFAULT_TOLERANCE,
+    LoopSetup,
+    resolve_setup,
+)
 from fomc.orbits import OrbitSearch, find_orbits
 
 #: The command whose output folders these are (the marker of :mod:`fomc.io.output_folder`).
@@ -53,12 +59,38 @@ class SimulationConfig:
     disturbance: Disturbance | None = None
     dt: float | None = None
     t_end: float = 150.0
-    tolerance: float = 0.05
+    #: the switch-on of every controller that names none (None: the plant's default)
+    t_on: float | None = None
+    tolerance: float = DEFAULT_TOLERANCE
     steady_periods: int = 5
-    orbit_rule: str = "shadowed"
-    harmonics: int = 32
+    #: the steady window in grid steps, in place of ``steady_periods`` (a study's window, which
+    #: need not be whole periods: a replayed row)
+    steady_steps: int | None = None
+    orbit_rule: str = DEFAULT_ORBIT_RULE
+    harmonics: int = DEFAULT_HARMONICS
     save_every: int = 4
     memory: str | dict = "full"  # the engine's memory strategy (fomc.engine.memory_strategy)
+
+    @classmethod
+    def from_setup(cls, setup: LoopSetup, *, save_every: int = 1) -> "SimulationConfig":
+        """The config whose resolution is ``setup`` (every value spelled out, the steady window in
+        steps: nothing is rounded), kept every ``save_every`` steps. A controller that switches on
+        at the setup's ``t_on`` is given without its own (``t_on`` says it, which may lie past the
+        horizon, where a controller's own switch-on may not)."""
+        controllers = tuple(
+            replace(c, t_on=None) if c.t_on == setup.t_on else c for c in setup.controllers
+        )
+        return cls(
+            system=setup.plant.name, scenario=setup.scenario.name, controllers=controllers,
+            alpha=setup.alpha, period=setup.period, constants=setup.constants, theta=setup.theta,
+            nominal_theta=setup.nominal_theta, initial_state=setup.x0,
+            disturbance=setup.disturbance, dt=setup.dt_requested, t_end=setup.t_end,
+            t_on=setup.t_on, tolerance=setup.tolerance,
+            # the window is steady_steps; steady_periods only names it in the summary
+            steady_periods=max(1, round(setup.steady_steps / setup.delay_steps)),
+            steady_steps=setup.steady_steps, orbit_rule=setup.orbit_rule,
+            harmonics=setup.harmonics, save_every=save_every, memory=setup.memory,
+        )  # fmt: skip
 
 
 @dataclass
@@ -146,136 +178,62 @@ def _time(seconds: float) -> str:
     return "none" if math.isnan(seconds) else f"{seconds:.3g}"
 
 
-@dataclass(frozen=True)
-class _Inputs:
-    """A SimulationConfig checked and resolved: the defaults filled in, dt adjusted."""
-
-    plant: Any
-    scenario: Any
-    alpha: float
-    period: float
-    constants: tuple[float, ...]
-    theta: tuple[float, ...]
-    nominal: tuple[float, ...]
-    x0: tuple[float, ...]
-    disturbance: Disturbance
-    dt_requested: float
-    dt: float
-    delay_steps: int
-    controllers: tuple[Controller, ...]
-
-
 def check_config(config: SimulationConfig) -> None:
     """Refuse a config :func:`simulate` cannot run, as a :class:`FomcInputError` naming the
     field (``alpha``, ``t_end``, ``dt``, ``constants.omega``, ``adaptive.mu``, ...) and its allowed
     range. Starts no Taichi and computes nothing long: ``fomc simulate`` calls it before the engine
-    starts. The bounds are a study's (:mod:`fomc.study.config`): the order, the steps of the
-    horizon and of a period, the size of the time series, the state bound."""
+    starts. The checks are :func:`fomc.model.setup.resolve_setup`'s (a study's bounds: the order,
+    the steps of the horizon and of a period, the state bound) and the size of the time series."""
     _inputs(config)
 
 
-def _inputs(config: SimulationConfig) -> _Inputs:
+def _inputs(config: SimulationConfig) -> LoopSetup:
+    """The config's :class:`~fomc.model.setup.LoopSetup` (fomc simulate's own defaults: the
+    adaptive and the linear controller), and the time series' size checked."""
     from fomc import validate as limits
-    from fomc.grid import step_count
-    from fomc.model.plants.base import named_values
-    from fomc.orbits.search import parse_orbit_rule
-    from fomc.validate import check_number, check_vector
 
-    plant = get_plant(config.system)
-    scenario = plant.scenario(config.scenario)
-    alpha = scenario.alpha if config.alpha is None else config.alpha
-    alpha = check_number("alpha", alpha, low=limits.MIN_ALPHA, high=1.0)
-    constants = named_values(
-        "constants", plant.constant_names, scenario.constants,
-        scenario.constants if config.constants is None else config.constants,
-    )  # fmt: skip
-    for name, value in zip(plant.constant_names, constants, strict=True):
-        check_number(f"constants.{name}", value, low=-limits.MAX_STATE, high=limits.MAX_STATE)
-    if plant.forcing_constant is not None:  # first: the forcing period divides by it
-        name = plant.forcing_constant
-        check_number(f"constants.{name}", constants[plant.constant_names.index(name)],
-                     low=limits.FORCING_RANGE[0], high=limits.FORCING_RANGE[1])  # fmt: skip
-    forcing_period = plant.forcing_period(constants)
-    period = check_number(
-        "period", scenario.period if config.period is None else config.period, low=0.0,
-        low_open=True, high=limits.MAX_SECONDS,
-    )  # fmt: skip
-    if forcing_period is not None:
-        multiple = period / forcing_period
-        k = round(multiple)
-        if not (1 <= k <= limits.MAX_FORCING_PERIODS and abs(multiple - k) <= 1e-3 * k):
-            raise FomcInputError(
-                "period", period,
-                f"k forcing periods 2 pi / {plant.forcing_constant} = {forcing_period:.6g} s with "
-                f"k = 1 .. {limits.MAX_FORCING_PERIODS} (a forced system's periodic orbits)",
-            )  # fmt: skip
-    theta = check_vector("theta", plant.theta if config.theta is None else config.theta, plant.m,
-                         high=limits.MAX_STATE)  # fmt: skip
-    nominal = check_vector(
-        "nominal_theta", plant.theta if config.nominal_theta is None else config.nominal_theta,
-        plant.m, high=limits.MAX_STATE,
-    )  # fmt: skip
-    x0 = check_vector(
-        "initial_state", plant.initial_state if config.initial_state is None
-        else config.initial_state, plant.n, high=limits.MAX_STATE,
-    )  # fmt: skip
-    disturbance = config.disturbance or plant.defaults.disturbance
-    dt_requested = check_number(
-        "dt", plant.defaults.dt if config.dt is None else config.dt,
-        low=period / limits.MAX_STEPS_PER_PERIOD, high=period,
-    )  # fmt: skip
-    dt, delay_steps = adjusted_step(period, dt_requested)
-    t_end = check_number("t_end", config.t_end, low=dt, high=limits.MAX_STEPS * dt)
-    steps = step_count(t_end, dt)
-    memory_kind = config.memory.get("kind") if isinstance(config.memory, dict) else config.memory
-    limits.check_steps("t_end", config.t_end, steps, dt, full_memory=memory_kind == "full")
-    check_number("tolerance", config.tolerance, low=0.0, low_open=True, high=limits.MAX_STATE)
-    for name, value in (("save_every", config.save_every),
-                        ("steady_periods", config.steady_periods)):  # fmt: skip
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise FomcInputError(name, value, "an integer >= 1")
-    parse_orbit_rule(config.orbit_rule, "orbit_rule")
-    harmonics = config.harmonics  # find_orbits' range (it checks again, after the engine starts)
-    if isinstance(harmonics, bool) or not isinstance(harmonics, int) or not 4 <= harmonics <= 256:
-        raise FomcInputError("harmonics", harmonics, "an integer in [4, 256]")
     controllers = config.controllers or (
         controller_class("adaptive")(),
         controller_class("linear")(),
     )
-    if len({c.name for c in controllers}) != len(controllers):
-        raise FomcInputError(
-            "controllers", [c.name for c in controllers], "each controller at most once"
-        )
-    rows = (steps // config.save_every + 1) * len(controllers)
+    setup = resolve_setup(
+        config.system, scenario=config.scenario, alpha=config.alpha, period=config.period,
+        constants=config.constants, theta=config.theta, nominal_theta=config.nominal_theta,
+        initial_state=config.initial_state, disturbance=config.disturbance, dt=config.dt,
+        t_end=config.t_end, t_on=config.t_on, controllers=controllers, tolerance=config.tolerance,
+        steady_periods=config.steady_periods, steady_steps=config.steady_steps,
+        orbit_rule=config.orbit_rule, harmonics=config.harmonics, memory=config.memory,
+    )  # fmt: skip
+    save_every = config.save_every
+    if isinstance(save_every, bool) or not isinstance(save_every, int) or save_every < 1:
+        raise FomcInputError("save_every", save_every, "an integer >= 1")
+    rows = (setup.steps // save_every + 1) * len(setup.controllers)
     if rows > limits.MAX_SERIES_ROWS:
         raise FomcInputError(
-            "save_every", config.save_every,
+            "save_every", save_every,
             f"an integer that keeps at most {limits.MAX_SERIES_ROWS:.0e} time-series rows (time "
             f"points x controllers = {rows:.3g}); or a shorter t_end",
         )  # fmt: skip
-    for c in controllers:  # a switch-on of its own: a time inside the horizon, as in a study
-        if c.t_on is not None:
-            check_number(f"{c.name}.t_on", c.t_on, low=0.0, high=t_end - dt)
-    controllers = tuple(replace(c, t_on=switch_on_time(c, plant, period)) for c in controllers)
-    for c in controllers:
-        c.check(plant, alpha)  # the order matters to Matignon's condition on eta
-    from fomc.engine import memory_strategy
-
-    memory_strategy(config.memory)  # a bad memory setting fails here, before the orbit search
-    return _Inputs(
-        plant=plant, scenario=scenario, alpha=alpha, period=period, constants=tuple(constants),
-        theta=theta, nominal=nominal, x0=x0, disturbance=disturbance, dt_requested=dt_requested,
-        dt=dt, delay_steps=delay_steps, controllers=controllers,
-    )  # fmt: skip
+    return setup
 
 
-def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
-    """Run every controller of ``config`` on the same plant, scenario, disturbance and x(0)."""
-    inputs = _inputs(config)
-    plant, scenario, alpha, period = inputs.plant, inputs.scenario, inputs.alpha, inputs.period
-    constants, theta, nominal, x0 = inputs.constants, inputs.theta, inputs.nominal, inputs.x0
-    disturbance, dt_requested = inputs.disturbance, inputs.dt_requested
-    dt, delay_steps, controllers = inputs.dt, inputs.delay_steps, inputs.controllers
+def simulate(
+    config: SimulationConfig | LoopSetup, *, progress=None, save_every: int | None = None
+) -> SimulationResult:
+    """Run every controller of ``config`` on the same plant, scenario, disturbance and x(0).
+    ``config``: the user's choices, or a resolved :class:`~fomc.model.setup.LoopSetup` (a replayed
+    study row: :func:`fomc.study.replay.replay_config`), run with ``save_every`` (default 1)."""
+    if isinstance(config, LoopSetup):
+        config = SimulationConfig.from_setup(config, save_every=save_every or 1)
+    elif save_every is not None:
+        config = replace(config, save_every=save_every)
+    setup = _inputs(config)
+    # the config as it runs: its steady window in grid steps (what the metrics read)
+    config = replace(config, steady_steps=setup.steady_steps)
+    plant, alpha, period = setup.plant, setup.alpha, setup.period
+    constants, theta, nominal, x0 = setup.constants, setup.theta, setup.nominal_theta, setup.x0
+    disturbance, controllers = setup.disturbance, setup.controllers
+    dt, delay_steps = setup.dt, setup.delay_steps
     say = progress or (lambda message: None)
     say(f"searching period-{period:.4g} orbits of {plant.name} (harmonic balance)...")
     orbits = find_orbits(
@@ -284,9 +242,9 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
         period=period,
         theta=nominal,
         constants=constants,
-        harmonics=config.harmonics,
-        rule=config.orbit_rule,
-        dt=dt_requested,
+        harmonics=setup.harmonics,
+        rule=setup.orbit_rule,
+        dt=setup.dt_requested,
     )
     target = orbits.target if orbits.target_index is not None else None
     context = Context(orbit=target, alpha=alpha, nominal_theta=nominal, constants=constants)
@@ -302,13 +260,13 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
             initial_states=np.array(x0)[None],
             alpha=alpha,
             dt=dt,
-            t_end=config.t_end,
+            t_end=setup.t_end,
             theta=theta,
             constants=constants,
             disturbances=disturbance,
             period=period,
             context=context,
-            memory=config.memory,
+            memory=setup.memory,
         )
         solutions[settings.name] = solution
         metrics[settings.name] = _controller_metrics(
@@ -316,25 +274,8 @@ def simulate(config: SimulationConfig, *, progress=None) -> SimulationResult:
         )
         frames.append(_frame(plant, settings, solution, target, config.save_every, delay_steps))
     resolved = {
-        "system": plant.name,
-        "scenario": scenario.name,
-        "alpha": alpha,
-        "period": period,
-        "dt": dt,
-        "dt_requested": dt_requested,
-        "delay_steps": delay_steps,
-        "t_end": config.t_end,
-        "t_on": controllers[0].t_on,
-        "constants": dict(zip(plant.constant_names, constants, strict=True)),
-        "theta": dict(zip(plant.theta_names, theta, strict=True)),
-        "nominal_theta": dict(zip(plant.theta_names, nominal, strict=True)),
-        "initial_state": x0,
-        "disturbance": {"bias": disturbance.bias, "tones": disturbance.tones},
-        "disturbance_bound": disturbance.bound,
-        "tolerance": config.tolerance,
+        **setup.resolved(),
         "steady_periods": config.steady_periods,
-        "orbit_rule": config.orbit_rule,
-        "controllers": {c.name: c.settings() for c in controllers},
         "memory": next(iter(solutions.values())).memory,
     }
     return SimulationResult(
@@ -367,7 +308,7 @@ def _controller_metrics(plant, settings, solution, orbits, context, config, dela
             reference=reference,
             t_on=settings.t_on,
             tolerance=config.tolerance,
-            steady_periods=config.steady_periods,
+            steady_steps=config.steady_steps,
             stopped_at=stopped_at,
         )
     )

@@ -21,6 +21,7 @@ from fomc.analysis.chaos import (
 from fomc.errors import FomcInputError
 from fomc.io.json_output import write_json
 from fomc.model.plants.base import Plant
+from fomc.model.setup import DEFAULT_SCENARIO, default_dt
 
 
 def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -66,7 +67,9 @@ def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=300.0,
         help="test transient, discarded by the 0-1 test and section [s] (300)",
     )
-    parser.add_argument("--dt", type=real, default=0.005, help="step [s] (0.005, adjusted)")
+    parser.add_argument(
+        "--dt", type=real, default=None, help="step [s] (default the plant's, 0.005; adjusted)"
+    )
     parser.add_argument("--pairs", type=whole, default=3, help="nearby pairs for the Lyapunov fit")
     parser.add_argument(
         "--sweep-t-end", type=real, default=400.0, help="bifurcation final time [s] (400)"
@@ -161,7 +164,8 @@ def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, ar
             raise FomcInputError("--sweep", args.sweep,
                                  f"values of magnitude <= {limits.MAX_STATE:g}")  # fmt: skip
     shortest, longest = min(periods), max(periods)
-    dt = number("--dt", args.dt, low=longest / limits.MAX_STEPS_PER_PERIOD, high=shortest)
+    dt = number("--dt", default_dt(plant) if args.dt is None else args.dt,
+                low=longest / limits.MAX_STEPS_PER_PERIOD, high=shortest)  # fmt: skip
     horizons = [("--t-end", "--transient", args.t_end, args.transient, 4)] if not args.no_test \
         else []  # fmt: skip
     if sweep is not None:
@@ -193,8 +197,8 @@ def prepare_command(args: argparse.Namespace, stream: Any = None):
     stream = sys.stdout if stream is None else stream
     plant = lookup("--system", get_plant, args.system)
     scenario_name = args.scenario
-    if scenario_name is None and "paper" in plant.scenarios:
-        scenario_name = "paper"
+    if scenario_name is None and DEFAULT_SCENARIO in plant.scenarios:
+        scenario_name = DEFAULT_SCENARIO
     alpha, constants = plant.alpha, dict(zip(plant.constant_names, plant.constants, strict=True))
     if scenario_name is not None:
         scenario = lookup("--scenario", plant.scenario, scenario_name)

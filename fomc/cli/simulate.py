@@ -280,7 +280,7 @@ def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
     """Check every option of ``fomc upo`` and its output folder (no Taichi, nothing written);
     return the run."""
     from fomc.model.plants import get_plant
-    from fomc.orbits.search import parse_orbit_rule
+    from fomc.model.setup import resolve_setup
 
     plant = lookup("--system", get_plant, args.system)
     scenario = lookup("--scenario", plant.scenario, args.scenario)
@@ -288,18 +288,14 @@ def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
     constants, theta = _plant_overrides(plant, scenario, overrides)
     if overrides:
         raise FomcInputError(f"--set {next(iter(overrides))}.*", args.set, "constants, theta")
-    constants = constants or scenario.constants
-    alpha = scenario.alpha if args.alpha is None else args.alpha
-    period = scenario.period if args.period is None else args.period
     with named_as_options(UPO_OPTIONS):
-        # the checks of fomc simulate, on the same plant and period
-        from fomc.apps.simulate import SimulationConfig, check_config
-
-        check_config(SimulationConfig(system=plant.name, scenario=scenario.name, alpha=alpha,
-                                      period=period, constants=constants, theta=theta,
-                                      t_end=period, harmonics=args.harmonics,
-                                      controllers=_no_controller()))  # fmt: skip
-        parse_orbit_rule(args.rule, "orbit_rule")
+        # the checks of fomc simulate, on the same plant and period; the orbits are the model's:
+        # --set theta is the theta they assume
+        setup = resolve_setup(
+            plant, scenario=scenario.name, alpha=args.alpha, period=args.period,
+            constants=constants, theta=theta, nominal_theta=theta, harmonics=args.harmonics,
+            orbit_rule=args.rule,
+        )  # fmt: skip
     out = _out(args, Path("runs/upo") / plant.name, UPO_COMMAND)
 
     def run() -> int:
@@ -307,9 +303,9 @@ def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
         from fomc.plots.orbits import plot_orbits
 
         search = find_orbits(
-            plant, alpha=alpha, period=period, theta=theta, constants=constants,
-            harmonics=args.harmonics, rule=args.rule, rule_field="--rule",
-            use_cache=not args.no_cache,
+            plant, alpha=setup.alpha, period=setup.period, theta=setup.nominal_theta,
+            constants=setup.constants, harmonics=setup.harmonics, rule=setup.orbit_rule,
+            rule_field="--rule", dt=setup.dt_requested, use_cache=not args.no_cache,
         )  # fmt: skip
         print(search.table())
         if search.from_cache:
@@ -322,13 +318,6 @@ def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
         return 0 if search.target_index is not None else 1
 
     return run
-
-
-def _no_controller() -> tuple:
-    """A controller for the plant-side checks of :func:`check_config` that needs no orbit."""
-    from fomc.model.controllers import controller_class
-
-    return (controller_class("none")(),)
 
 
 def run_upo(args: argparse.Namespace) -> int:

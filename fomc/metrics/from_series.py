@@ -9,10 +9,11 @@ control effort, final estimates. Inputs are full-resolution arrays on the engine
   when it only dips below just before the horizon, or when the trajectory stopped early);
   reported as absolute time and as time after switch-on; :func:`missing_time_reason` says why
   one is NaN;
-- steady window: the last ``steady_periods`` periods (``steady_periods * delay_steps`` grid
-  points); over it the RMS and the maximum of each error (the points with t < T skipped for the
-  delay error). The maximum is what the convergence rule tests: with a window after t_on, a time
-  is finite exactly when the maximum is below the tolerance;
+- steady window: the last ``steady_steps`` grid points (or ``steady_periods`` periods,
+  ``steady_periods * delay_steps`` points); over it the RMS and the maximum of each error (the
+  points with t < T skipped for the delay error). The maximum is what the convergence rule
+  tests: with a window after t_on, a time is finite exactly when the maximum is below the
+  tolerance;
 - control effort: RMS of u over [t_on, end] and peak |u|.
 
 A trajectory that stopped before the horizon (``stopped_at``) has NaN for every metric, as in a
@@ -100,7 +101,8 @@ def trajectory_metrics(
     reference: np.ndarray | None,
     t_on: float,
     tolerance: float,
-    steady_periods: int,
+    steady_periods: int | None = None,
+    steady_steps: int | None = None,
     stopped_at: float | None = None,
 ) -> dict[str, float | str | None]:
     """Metrics of one trajectory: ``t`` (N,), ``x`` (N, n), ``u`` (N,), ``reference`` (N, n).
@@ -110,9 +112,11 @@ def trajectory_metrics(
     ``u_steady_rms`` and, with a reference, ``tracking_convergence_time`` and ``_after_on``,
     ``tracking_steady_rms``, ``steady_state_error_max``, ``convergence_time_missing_reason``
     (None when the time is there). ``stopped_at``: the time [s] the trajectory stopped, None if
-    it reached the horizon."""
+    it reached the horizon. The steady window: ``steady_steps`` grid points, or
+    ``steady_periods`` periods."""
     delay = delay_error(x, delay_steps)
-    dwell = steady_periods * delay_steps  # converged: below the tolerance over the steady window
+    # converged: below the tolerance over the steady window
+    dwell = steady_steps if steady_steps is not None else steady_periods * delay_steps
     window = slice(max(0, t.shape[0] - dwell), t.shape[0])
     on = t >= t_on - 1e-12
     out = {

@@ -175,7 +175,7 @@ class Cell:
     t_end: float
     control_on: float
     uncertainty: Uncertainty
-    controllers: dict[str, Any]  # name -> Controller settings
+    controllers: dict[str, Any]  # name -> Controller settings, every default filled in
     tolerance: float
     steady_steps: int
     harmonics: int
@@ -521,7 +521,11 @@ def _components(check: _Checker, value: Any, path: str, n: int) -> list[float]:
 
 
 def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) -> Cell | None:
+    """One cell's values, resolved by the pieces of :func:`fomc.model.setup.resolve_setup` (the
+    scenario's period, the default step and switch-on, the adjusted step, the step counts, the
+    controllers' defaults), every mistake collected under its dotted path."""
     from fomc.grid import adjusted_step
+    from fomc.model import setup as loop_setup
     from fomc.model.plants import get_plant, plant_names
     from fomc.model.plants.base import named_values
     from fomc.orbits.search import parse_orbit_rule
@@ -537,8 +541,9 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         return None
     plant = get_plant(system)
     scenario_name = check.text(
-        plant_spec.get("scenario", "paper"), "plant.scenario", sorted(plant.scenarios)
-    )
+        plant_spec.get("scenario", loop_setup.DEFAULT_SCENARIO), "plant.scenario",
+        sorted(plant.scenarios),
+    )  # fmt: skip
     scenario = plant.scenario(scenario_name)
     alpha = check.number(
         plant_spec.get("alpha", scenario.alpha), "plant.alpha", low=0.0, high=1.0, low_open=True,
@@ -574,10 +579,8 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
             )  # fmt: skip
             constants = scenario.constants
     # the scenario's T, following the forcing when the constants move it (T stays k forcing periods)
-    period = scenario.period
+    period = loop_setup.scenario_period(plant, scenario, constants)
     forcing_period = plant.forcing_period(constants)
-    if forcing_period is not None:
-        period *= forcing_period / plant.forcing_period(scenario.constants)
     period = check.number(
         plant_spec.get("period", period), "plant.period", low=0.0, low_open=True, high=MAX_SECONDS,
         default=period,
@@ -591,8 +594,9 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
                 f"k forcing periods 2 pi / {plant.forcing_constant} = {forcing_period:.6g} s "
                 f"with k = 1 .. {MAX_FORCING_PERIODS} (a forced system's periodic orbits)",
             )  # fmt: skip
-    harmonics = check.integer(plant_spec.get("harmonics", 32), "plant.harmonics", 4, 64, 32)
-    orbit_rule = plant_spec.get("orbit_rule", "shadowed")
+    harmonics = check.integer(plant_spec.get("harmonics", loop_setup.DEFAULT_HARMONICS),
+                              "plant.harmonics", 4, 64, loop_setup.DEFAULT_HARMONICS)  # fmt: skip
+    orbit_rule = plant_spec.get("orbit_rule", loop_setup.DEFAULT_ORBIT_RULE)
     try:
         parse_orbit_rule(orbit_rule, "plant.orbit_rule")
     except FomcInputError as error:
@@ -602,8 +606,9 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         data.get("time", {}), "time", ("dt", "t_end", "control_on"), required=("t_end",)
     )
     dt_requested = check.number(
-        time_spec.get("dt", plant.defaults.dt), "time.dt",
-        low=period / MAX_STEPS_PER_PERIOD, high=period, default=min(plant.defaults.dt, period),
+        time_spec.get("dt", loop_setup.default_dt(plant)), "time.dt",
+        low=period / MAX_STEPS_PER_PERIOD, high=period,
+        default=min(loop_setup.default_dt(plant), period),
     )  # fmt: skip
     dt, delay_steps = adjusted_step(period, dt_requested)
     t_end = dt
@@ -615,7 +620,7 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
                         full_memory=False)  # fmt: skip
         except FomcInputError as error:
             check.errors.append(error)
-    control_on_given = time_spec.get("control_on", f"{plant.defaults.t_on_periods}T")
+    control_on_given = time_spec.get("control_on", loop_setup.default_control_on(plant))
     control_on = _time(check, control_on_given, "time.control_on", period)
     times_fit = not (check.failed("time.t_end") or check.failed("time.control_on"))
     if times_fit and t_end <= control_on:
@@ -642,17 +647,19 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
             check.fail(path, name, "a name of letters, digits, '_', '-', '.' (at most 64)")
             continue
         settings = _controller(check, spec, path, plant, alpha, control_on)
-        if settings is not None:
-            controllers[name] = settings
+        if settings is not None:  # every default filled in (the plant's paper values)
+            controllers[name] = loop_setup.filled_controller(settings, plant, period)
 
     metric_spec = check.table(
         data.get("metrics", {}), "metrics", ("tolerance", "steady_window", "reference")
     )
     reference = check.text(metric_spec.get("reference", "nominal"), "metrics.reference",
                            ("nominal", "own"))  # fmt: skip
-    tolerance = check.number(metric_spec.get("tolerance", 0.05), "metrics.tolerance", low=0.0,
-                             low_open=True, high=MAX_STATE, default=0.05)  # fmt: skip
-    steady_given = metric_spec.get("steady_window", "3T")
+    tolerance = check.number(
+        metric_spec.get("tolerance", loop_setup.DEFAULT_TOLERANCE), "metrics.tolerance", low=0.0,
+        low_open=True, high=MAX_STATE, default=loop_setup.DEFAULT_TOLERANCE,
+    )  # fmt: skip
+    steady_given = metric_spec.get("steady_window", f"{loop_setup.DEFAULT_STEADY_PERIODS}T")
     steady = _time(check, steady_given, "metrics.steady_window", period, low=dt)
     steady_steps = max(1, round(steady / dt))
     if times_fit and not check.failed("metrics.steady_window"):

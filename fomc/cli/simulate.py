@@ -244,7 +244,7 @@ def _simulate_and_write(config, out: Path, *, plot: bool) -> int:
 
 
 def _prepare_replay(args: argparse.Namespace) -> Callable[[], int]:
-    from fomc.apps.simulate import COMMAND, check_config
+    from fomc.apps.simulate import COMMAND, SimulationConfig, check_config
     from fomc.study.replay import replay_config
 
     if args.trajectory is None or args.controller is None:
@@ -254,9 +254,10 @@ def _prepare_replay(args: argparse.Namespace) -> Callable[[], int]:
             raise FomcInputError(option, value, "an integer >= 0")
     if args.set:
         raise FomcInputError("--set", args.set, "nothing with --from: the store's study decides")
-    config = replay_config(
+    setup = replay_config(
         args.from_store, cell=args.cell, trajectory=args.trajectory, controller=args.controller
     )
+    config = SimulationConfig.from_setup(setup, save_every=1)  # the study row's run, every step
     check_config(config)
     out = _out(args, Path(args.from_store) / "replay" / (
         f"cell{args.cell}_trajectory{args.trajectory}_{args.controller}"), COMMAND)  # fmt: skip

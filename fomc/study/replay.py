@@ -2,22 +2,27 @@
 
 The store's manifest holds the study as it was run; the trajectory's scenario is sampled again
 from (seed, cell, index), which gives exactly the values in its row, so the replay is the run
-the table summarises, with the full time series and the figures of ``fomc simulate``.
+the table summarises, with the full time series and the figures of ``fomc simulate``. It is the
+cell's :class:`~fomc.model.setup.LoopSetup` with nothing rounded (the steady window in steps, the
+cell's step and switch-on), so its metrics are the row's.
 """
 
 from pathlib import Path
 
-from fomc.apps.simulate import SimulationConfig
 from fomc.errors import FomcInputError
 from fomc.model.disturbance import Disturbance
+from fomc.model.setup import LoopSetup, resolve_setup
 from fomc.study.config import study_from_mapping
 from fomc.study.sampling import sample
 from fomc.study.store import MANIFEST, StoreError, read_manifest
 
 
-def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -> SimulationConfig:
-    """The ``fomc simulate`` run of one trajectory of the store at ``store`` (a missing or
-    corrupted manifest is a one-line StoreError)."""
+def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -> LoopSetup:
+    """The setup of one trajectory and controller of the store at ``store``, as the study ran
+    it (a missing or corrupted manifest is a one-line StoreError); ``fomc simulate --from`` runs
+    it (:func:`fomc.apps.simulate.simulate` takes it as it is)."""
+    from fomc.model.plants import get_plant
+
     manifest = read_manifest(store)
     if not isinstance(manifest.get("source"), dict):
         raise StoreError(Path(store) / MANIFEST, "holds no study source to replay",
@@ -31,22 +36,24 @@ def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -
     if controller not in chosen.controllers:
         raise FomcInputError("--controller", controller, ", ".join(chosen.controllers))
     scenario = sample(study.seed, chosen, [trajectory])
-    return SimulationConfig(
-        system=chosen.system,
+    plant = get_plant(chosen.system)
+    return resolve_setup(
+        plant,
         scenario=chosen.scenario,
-        controllers=(chosen.controllers[controller],),
         alpha=chosen.alpha,
         period=chosen.period,
         constants=chosen.constants,
         theta=tuple(scenario.theta[0]),
+        nominal_theta=plant.theta,  # the study's model: the nominal plant (its UPO, its gains)
         initial_state=tuple(scenario.initial_state[0]),
         disturbance=Disturbance.from_row(scenario.disturbance[0]),
         dt=chosen.dt,
         t_end=chosen.t_end,
+        t_on=chosen.control_on,
+        controllers=(chosen.controllers[controller],),
         tolerance=chosen.tolerance,
-        steady_periods=max(1, round(chosen.steady_steps / chosen.delay_steps)),
+        steady_steps=chosen.steady_steps,
         orbit_rule=chosen.orbit_rule,
         harmonics=chosen.harmonics,
-        save_every=1,
         memory=study.memory,
     )

@@ -11,9 +11,10 @@ full-resolution arrays on the engine's grid.
   the whole steady window (:func:`first_time_below`), in seconds after switch-on (minus t_on);
   NaN when it never does, when it only dips below just before the horizon, or when the
   trajectory stopped early; :func:`missing_time_reason` says why one is NaN;
-- steady window: the last ``steady_periods`` periods (``steady_periods * delay_steps`` grid
-  points); over it the RMS (``steady_state_error``, ``periodicity_error``) and the maximum
-  (``steady_state_error_max``, ``periodicity_error_max``) of each error (the points with t < T
+- steady window: the last ``steady_steps`` grid points (or ``steady_periods`` periods,
+  ``steady_periods * delay_steps`` points); over it the RMS (``steady_state_error``,
+  ``periodicity_error``) and the maximum (``steady_state_error_max``, ``periodicity_error_max``)
+  of each error (the points with t < T
   skipped for the periodicity error). The maximum is what the convergence rule tests: with a
   window after t_on, a time is finite exactly when the maximum is below the tolerance;
 - control effort: ``control_rms`` and ``control_peak`` (max |u|) over [t_on, end],
@@ -105,7 +106,8 @@ def trajectory_metrics(
     reference: np.ndarray | None,
     t_on: float,
     tolerance: float,
-    steady_periods: int,
+    steady_periods: int | None = None,
+    steady_steps: int | None = None,
     stopped_at: float | None = None,
 ) -> dict[str, float | str | None]:
     """Metrics of one trajectory: ``t`` (N,), ``x`` (N, n), ``u`` (N,), ``reference`` (N, n).
@@ -115,9 +117,11 @@ def trajectory_metrics(
     ``control_peak``, ``control_steady_rms``, ``state_peak`` and, with a reference,
     ``convergence_time``, ``steady_state_error``, ``steady_state_error_max``; times in s after
     switch-on. With each time its ``*_missing_reason`` (None when the time is there).
-    ``stopped_at``: the time [s] the trajectory stopped, None if it reached the horizon."""
+    ``stopped_at``: the time [s] the trajectory stopped, None if it reached the horizon. The
+    steady window: ``steady_steps`` grid points, or ``steady_periods`` periods."""
     delay = delay_error(x, delay_steps)
-    dwell = steady_periods * delay_steps  # converged: below the tolerance over the steady window
+    # converged: below the tolerance over the steady window
+    dwell = steady_steps if steady_steps is not None else steady_periods * delay_steps
     window = slice(max(0, t.shape[0] - dwell), t.shape[0])
     on = t >= t_on - 1e-12
     out = {

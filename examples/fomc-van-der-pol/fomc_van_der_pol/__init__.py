@@ -12,7 +12,8 @@ import math
 
 import taichi as ti
 
-from fomc.model.plants.base import Plant, Scenario
+from fomc.model.disturbance import Disturbance
+from fomc.model.plants.base import Plant, PlantDefaults, Scenario
 
 
 @ti.func
@@ -44,15 +45,15 @@ VAN_DER_POL = Plant(
     alpha=0.98,
     initial_state=(0.5, 0.0),
     forcing_constant="w",
-    paper={
-        "theta_hat0": (0.5, 0.5),
-        "k_hat0": 0.1,
-        "gamma": (1.0, 1.0),
-        "gamma_k": 1.0,
-        "disturbance": {"bias": 0.0, "tones": ((0.1, 2.0, 0.0),)},
-        "dt": 0.005,
-        "t_on_periods": 4,
-    },
+    defaults=PlantDefaults(
+        theta_hat0=(0.5, 0.5),
+        k_hat0=0.1,
+        gamma=(1.0, 1.0),
+        gamma_k=1.0,
+        disturbance=Disturbance(0.0, ((0.1, 2.0, 0.0),)),
+        dt=0.005,
+        t_on_periods=4,
+    ),
     scenarios={"paper": Scenario("paper", 0.98, 2 * math.pi / 0.9, (1.2, 0.9))},
     description="forced FO van der Pol oscillator x2' = mu (1 - x1^2) x2 - k x1 + A cos(w t)",
 )

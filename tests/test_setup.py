@@ -155,17 +155,11 @@ def test_a_replayed_row_has_the_row_s_metrics_with_a_window_of_no_whole_periods(
     store = tmp_path / "store"
     run_study(study, store)
     table = pd.read_parquet(store / TABLE)
-    pairs = {
-        "convergence_time": "tracking_convergence_after_on",
-        "periodicity_time": "delay_error_convergence_after_on",
-        "steady_state_error": "tracking_steady_rms",
-        "steady_state_error_max": "steady_state_error_max",
-        "periodicity_error": "delay_error_steady_rms",
-        "periodicity_error_max": "periodicity_error_max",
-        "control_rms": "u_rms",
-        "control_peak": "u_peak",
-        "control_steady_rms": "u_steady_rms",
-    }
+    shared = (  # one vocabulary (fomc.metrics): the row's columns are metrics.json's keys
+        "convergence_time", "periodicity_time", "steady_state_error", "steady_state_error_max",
+        "periodicity_error", "periodicity_error_max", "control_rms", "control_peak",
+        "control_steady_rms",
+    )  # fmt: skip
     for controller in ("adaptive", "linear"):
         row = table.query(f"trajectory == 1 and controller == '{controller}'").iloc[0]
         setup = replay_config(store, cell=0, trajectory=1, controller=controller)
@@ -173,8 +167,8 @@ def test_a_replayed_row_has_the_row_s_metrics_with_a_window_of_no_whole_periods(
         assert setup.controllers[0].t_on == cell.control_on
         metrics = simulate(setup).metrics[controller]
         assert metrics["status"] == row["status"] == "OK"
-        for column, key in pairs.items():
-            expected, got = row[column], metrics[key]
+        for column in shared:
+            expected, got = row[column], metrics[column]
             if math.isnan(expected):
                 assert math.isnan(got), (controller, column)
             else:

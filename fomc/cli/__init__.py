@@ -77,7 +77,7 @@ KERNEL_COMMANDS = frozenset({"run", "example", "bench", "simulate", "upo", "chao
 def _os_error_line(error: OSError) -> str:
     """An operating-system error (a full disk, a read-only folder, a name too long) as one line:
     what failed, on which path."""
-    from fomc.study.store import short_path
+    from fomc.io.files import short_path
 
     reason = error.strerror or str(error) or type(error).__name__
     paths = [short_path(p) for p in (error.filename, error.filename2) if p is not None]

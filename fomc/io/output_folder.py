@@ -12,8 +12,8 @@ folder stays as it is. A folder that holds files and no marker (the user's files
 store, another command's output) is refused with one line, before anything is computed.
 
 A study's results store has its own marker (``manifest.json``, :mod:`fomc.study.store`); the
-path checks (a file, below a file, read-only) are that module's
-:func:`~fomc.study.store.check_folder_path`.
+path checks (a file, below a file, read-only) are shared with it:
+:func:`fomc.io.files.check_folder_path`.
 
 Order of a run, so that one killed half-way leaves a folder the next run still recognises as its
 own: :func:`claim` (checks only, writes nothing) -> :meth:`OutputFolder.begin` (the marker lists
@@ -29,8 +29,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from fomc.io.files import StoreError, check_folder_path
 from fomc.io.json_output import is_temporary, write_json
-from fomc.study.store import StoreError, check_folder_path
 
 MARKER_FILE = "fomc-output.json"
 MARKER = "fomc_output"
@@ -89,7 +89,7 @@ class OutputFolder:
 
 def claim(out: str | Path, command: str) -> OutputFolder:
     """Check that ``fomc COMMAND`` may write its output into ``out``; writes nothing. Refused,
-    each as one :class:`~fomc.study.store.StoreError` naming the path: a file, a path below a
+    each as one :class:`~fomc.io.files.StoreError` naming the path: a file, a path below a
     file, a folder fomc may not write to, a folder holding files and no ``fomc-output.json``, a
     marker of another command, a damaged marker."""
     out = Path(out)

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from fomc.study.store import write_file  # noqa: E402
+from fomc.io.files import write_file  # noqa: E402
 
 # the project's controllers by their usual names; any other name gets a colour of SPARE by a
 # hash of its name, so it too is the same in every report (two unknown names may share one)

@@ -30,17 +30,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from fomc.io.files import StoreError, write_file, write_text
 from fomc.plots import report as figures
 from fomc.report import aggregate
-from fomc.study.store import (
-    FIGURE_PATTERNS,
-    SAMPLES,
-    TABLE,
-    StoreError,
-    read_table,
-    write_file,
-    write_text,
-)
+from fomc.study.store import FIGURE_PATTERNS, SAMPLES, TABLE, read_table
 
 NO_POSITIVE_ERROR = ("no run has a finite error above 0 (every run stopped, or its error is "
                      "exactly 0), so there is nothing to put on a log axis")

@@ -39,8 +39,10 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from fomc.errors import FomcInputError
-from fomc.io.json_output import is_temporary, write_atomic, write_json
+# the path errors, checks and writes shared with the other commands' output folders (moved below
+# the study layer; still importable from here)
+from fomc.io.files import StoreError, check_folder_path, first_line, write_file
+from fomc.io.json_output import is_temporary, write_json
 
 STORE_FORMAT = 1  # the layout and manifest keys above; a store of another format is not resumed
 MARKER = "fomc_store"
@@ -66,20 +68,6 @@ REPORT_NAMES = ("report.md", "report.html", "summary.csv", "paired.csv", "worst_
 _LEGACY_KEYS = {"study", "digest", "chunks", "cells", "source"}
 
 
-class StoreError(FomcInputError):
-    """A file or folder that is not what fomc needs there: ``PATH: what is wrong (what to do)``."""
-
-    def __init__(self, path: str | Path, problem: str, remedy: str) -> None:
-        super().__init__(str(path), problem, remedy)
-        self.args = (f"{short_path(path)}: {problem} ({remedy})",)
-
-
-def short_path(path: str | Path, limit: int = 200) -> str:
-    """A path as printed in one error line: a 5,000-character name is cut in the middle."""
-    text = str(path)
-    return text if len(text) <= limit else f"{text[: limit // 2]}...{text[-limit // 2 :]}"
-
-
 # -- writing -----------------------------------------------------------------------------------
 
 
@@ -97,23 +85,6 @@ def write_parquet(
             {**(table.schema.metadata or {}), key: json.dumps(metadata).encode()}
         )
     return write_file(path, lambda temporary: pq.write_table(table, temporary))
-
-
-def write_file(path: str | Path, write) -> Path:
-    """``write(temporary)`` then rename onto ``path`` (:func:`fomc.io.json_output.write_atomic`:
-    on a failure the temporary is removed and ``path`` keeps what it held), with the path named in
-    the error: pyarrow's and matplotlib's ``OSError`` of a full disk names no file."""
-    try:
-        return write_atomic(path, write)
-    except OSError as error:
-        if error.filename is not None:
-            raise
-        raise OSError(error.errno, error.strerror or _first_line(error), str(path)) from error
-
-
-def write_text(path: str | Path, text: str) -> Path:
-    """``text`` (UTF-8) into ``path`` atomically, the path named in an error (write_file)."""
-    return write_file(path, lambda temporary: Path(temporary).write_text(text, encoding="utf-8"))
 
 
 # -- reading -----------------------------------------------------------------------------------
@@ -170,12 +141,7 @@ def read_table(store: str | Path, name: str = TABLE):
         raise
     except Exception as error:  # pyarrow's ArrowInvalid and kin: the bytes are not a table
         raise StoreError(path, f"not a readable parquet table ({type(error).__name__}: "
-                         f"{_first_line(error)})", remedy) from None  # fmt: skip
-
-
-def _first_line(error: BaseException) -> str:
-    text = str(error).strip().splitlines()
-    return short_path(text[0], 160) if text else "no message"
+                         f"{first_line(error)})", remedy) from None  # fmt: skip
 
 
 def labelled_as(path: Path, key: bytes, digest: str) -> bool:
@@ -212,23 +178,6 @@ def _holds_nothing(folder: Path) -> bool:
             continue
         return False
     return True
-
-
-def check_folder_path(out: Path) -> None:
-    """Refuse, as one StoreError naming the path, an output folder path that fomc could not
-    create or write: a file, a path below a file, a folder (or the nearest existing parent of a
-    missing one) fomc may not write to. Writes nothing. (Also used by ``fomc simulate``, ``upo``,
-    ``chaos`` and ``example``: :mod:`fomc.io.output_folder`.)"""
-    for parent in reversed(out.parents):  # the first ancestor that is a file blocks the path
-        if parent.exists() and not parent.is_dir():
-            raise StoreError(out, f"below {short_path(parent)}, which is a file",
-                             "--out must be a folder path")  # fmt: skip
-    if out.exists() and not out.is_dir():
-        raise StoreError(out, "a file, not a folder", "--out must be a folder path")
-    existing = next(p for p in (out, *out.parents) if p.exists()) if not out.exists() else out
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise StoreError(existing, "fomc may not write here (permission denied)",
-                         "a folder you can write to (--out)")  # fmt: skip
 
 
 def open_for_writing(out: str | Path) -> dict | None:
@@ -398,9 +347,9 @@ def _read_labelled(path: Path, key: bytes):
     except OSError as error:
         if error.errno is not None:
             raise  # the system's error (a disk, a permission), not a bad file: stop with it
-        return f"not a readable parquet file ({_first_line(error)})", None
+        return f"not a readable parquet file ({first_line(error)})", None
     except Exception as error:  # ArrowInvalid and kin
-        return f"not a readable parquet file ({_first_line(error)})", None
+        return f"not a readable parquet file ({first_line(error)})", None
     raw = (table.schema.metadata or {}).get(key)
     try:
         label = json.loads(raw) if raw is not None else None

@@ -20,6 +20,9 @@ and writes each result into the results store as it arrives, exactly as an in-pr
   reason: ``not-an-address`` lacks a port).
 
 Dask is an optional extra (``pip install 'fomc[dask]'``); nothing here is imported otherwise.
+This module sits above the runner: it imports :mod:`fomc.study.run` (a worker runs its
+``run_chunk``), and the runner reaches the cluster only through the :class:`Cluster` it is given
+(``run_chunks``, ``describe``), never by importing this module.
 """
 
 import os
@@ -30,6 +33,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from fomc.errors import FomcInputError
+from fomc.study.config import study_from_mapping
+from fomc.study.run import Chunk, cell_context, run_chunk
 
 CONNECT_TIMEOUT = 10.0
 _lock = threading.Lock()
@@ -104,6 +109,11 @@ class Cluster:
         """Worker address -> process id (for tests that kill one)."""
         return self.client.run(os.getpid)
 
+    def run_chunks(self, study, pending, targets: dict, say) -> Iterator[tuple]:
+        """What :func:`fomc.study.run.run_study` asks of a cluster: ``(chunk, rows, kernel
+        seconds)`` for every pending chunk, as each completes (:func:`run_on_cluster`)."""
+        return run_on_cluster(self, study, pending, targets, say)
+
     def close(self) -> None:
         self.client.close()
         if self._cluster is not None:
@@ -112,9 +122,6 @@ class Cluster:
 
 def compute_chunk(source: dict, cell: int, start: int, stop: int, target):
     """On a worker: the rows of one chunk and its kernel seconds (the same code as in-process)."""
-    from fomc.study.config import study_from_mapping
-    from fomc.study.run import Chunk, cell_context, run_chunk
-
     with _lock:  # one chunk at a time per process: Taichi is not thread-safe
         key = repr(sorted(source.items()))
         if key not in _studies:

@@ -435,11 +435,9 @@ def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress,
     pending = [chunk for chunk in chunk_plan if chunk.file_name not in done]
     if cluster is None:
         results = ((chunk, *run_chunk(study, prepared[chunk.cell], chunk)) for chunk in pending)
-    else:
-        from fomc.study.dask_cluster import run_on_cluster
-
+    else:  # the cluster's workers compute them (Cluster.run_chunks calls run_chunk there)
         targets = {index: context.reference for index, context in prepared.items()}
-        results = run_on_cluster(cluster, study, pending, targets, say)
+        results = cluster.run_chunks(study, pending, targets, say)
     try:
         for chunk, frame, seconds in results:  # in the order chunks complete
             identity = store.chunk_identity(study.digest, chunk.cell, chunk.start, chunk.stop,

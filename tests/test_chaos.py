@@ -17,6 +17,7 @@ from fomc.analysis import chaos
 from fomc.cli import chaos as chaos_command
 from fomc.errors import FomcInputError
 from fomc.model.plants import get_plant
+from fomc.plots.chaos import plot_bifurcation
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +137,7 @@ def test_bifurcation_over_a_theta_entry(duffing, tmp_path):
     table = result.to_pandas()
     assert list(table.columns) == ["theta4", "initial", "k", "t", "x1", "status"]
     assert len(table) == 15 and set(table["status"]) == {"OK"}
-    assert result.plot(tmp_path / "b.png").stat().st_size > 1000
+    assert plot_bifurcation(result, tmp_path / "b.png").stat().st_size > 1000
 
 
 def test_bifurcation_over_the_frequency_uses_each_values_period(gyro):

@@ -485,7 +485,8 @@ def _pm(value: float, spread: float) -> str:
 class BifurcationResult:
     """x1 sampled stroboscopically, x1(t_k), t_k = k T_f(value) in [transient, t_end], for each
     parameter value (and each initial state): ``samples`` (values, initial states, points), NaN
-    where a trajectory stopped or had no sample."""
+    where a trajectory stopped or had no sample. Data only: the diagram is drawn by
+    :func:`fomc.plots.chaos.plot_bifurcation`."""
 
     system: str
     parameter: str
@@ -527,39 +528,6 @@ class BifurcationResult:
         path.parent.mkdir(parents=True, exist_ok=True)
         frame = self.to_pandas()
         return write_atomic(path, lambda temporary: frame.to_csv(temporary, index=False))
-
-    def plot(self, path: str | Path, *, title: str | None = None) -> Path:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        figure, axes = plt.subplots(figsize=(9, 5), constrained_layout=True)
-        n_values, n_initial, n_points = self.samples.shape
-        for i in range(n_initial):
-            xs = np.repeat(self.values, n_points)
-            axes.plot(xs, self.samples[:, i, :].ravel(), ".", color=f"C{i}" if i else "k",
-                      markersize=1.5, linestyle="none")  # fmt: skip
-        stopped = [v for v, row in zip(self.values, self.status, strict=True)
-                   if any(s != "OK" for s in row)]  # fmt: skip
-        if stopped:
-            low = np.nanmin(self.samples) if np.isfinite(self.samples).any() else 0.0
-            axes.plot(stopped, [low] * len(stopped), "x", color="C3", markersize=4,
-                      label="a trajectory stopped (e.g. SINGULAR)")  # fmt: skip
-            axes.legend(loc="best", fontsize=8)
-        fixed = ", ".join(f"{k} = {v:g}" for k, v in self.constants.items() if k != self.parameter)
-        order = "alpha varies" if self.alpha is None else f"alpha = {self.alpha:g}"
-        axes.set(
-            xlabel=self.parameter, ylabel="x1(k T_f)",
-            title=title or (
-                f"{self.system}: stroboscopic x1 after t = {self.transient:g} s ({order}, {fixed})"
-            ),
-        )  # fmt: skip
-        write_atomic(path, lambda temporary: figure.savefig(temporary, dpi=150, format="png"))
-        plt.close(figure)
-        return path
 
 
 def parameter_names(plant: Plant) -> tuple[str, ...]:

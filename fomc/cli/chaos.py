@@ -263,6 +263,8 @@ def _run(plant, scenario_name, alpha, constants, theta, x0, sweep, args, out, pl
         out.begin(planned)
         written.append(write_json(out.path / "verdict.json", document))
     if sweep is not None:
+        from fomc.plots.chaos import plot_bifurcation
+
         name, values = sweep
         base_constants = {k: v for k, v in constants.items() if k != name}
         result = bifurcation(
@@ -274,7 +276,7 @@ def _run(plant, scenario_name, alpha, constants, theta, x0, sweep, args, out, pl
         print(f"bifurcation over {name}: {values.size} values, {stopped} with a stopped "
               f"trajectory", file=stream)  # fmt: skip
         out.begin(planned)
-        written += [result.plot(out.path / f"bifurcation_{name}.png"),
+        written += [plot_bifurcation(result, out.path / f"bifurcation_{name}.png"),
                     result.to_csv(out.path / f"bifurcation_{name}.csv")]  # fmt: skip
     for path in out.finish(written):
         print(f"wrote {path}", file=stream)

@@ -88,13 +88,42 @@ def test_quick_benchmark_runs_and_reports_every_section():
 
 
 def test_only_commands_that_run_kernels_take_arch(capsys):
-    """validate and report start no Taichi, so a backend option there would mean nothing."""
-    from fomc.cli import _parser, main
+    """validate and report start no Taichi, so a backend option there would mean nothing; regress
+    always runs its study, so it takes one. Every command is one or the other."""
+    from fomc.cli import KERNEL_COMMANDS, _parser, main
 
     parser = _parser()
+    choices = parser._subparsers._group_actions[0].choices
+    assert set(choices) == KERNEL_COMMANDS | {"validate", "report"}
     for command in ("validate", "report"):
         assert main([command, "--arch", "cpu", "x"]) == 2
         assert "unrecognized arguments: --arch" in capsys.readouterr().err
     for command in ("run", "regress", "simulate", "upo", "chaos", "example", "bench"):
-        subparser = parser._subparsers._group_actions[0].choices[command]
+        subparser = choices[command]
         assert any("--arch" in action.option_strings for action in subparser._actions), command
+
+
+def test_a_kernel_command_refused_by_its_checks_starts_no_taichi(tmp_path):
+    """Each kernel command checks its arguments (and claims its output folder) before Taichi is
+    started: a refused one is a one-line error and leaves the runtime unstarted."""
+    import json
+
+    commands = [
+        ["example", "--dt", "-0.5", "--out", str(tmp_path / "example")],
+        ["bench", "--tolerance", "2"],
+        ["simulate", "--system", "no-such-plant", "--out", str(tmp_path / "simulate")],
+        ["upo", "--system", "duffing", "--rule", "biggest", "--out", str(tmp_path / "upo")],
+        ["chaos", "--system", "duffing", "--pairs", "0", "--out", str(tmp_path / "chaos")],
+        ["run", str(tmp_path / "missing.toml")],
+    ]
+    script = (
+        "import json, sys; from fomc.cli import main; from fomc.engine import runtime; "
+        "codes = [main(c) for c in json.loads(sys.argv[1])]; "
+        "print(json.dumps([codes, runtime.current_runtime() is None]))"
+    )
+    ran = subprocess.run([sys.executable, "-c", script, json.dumps(commands)],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    codes, no_runtime = json.loads(ran.stdout.strip().splitlines()[-1])
+    assert codes == [2] * len(commands), ran.stderr
+    assert no_runtime, "Taichi was started"
+    assert not any(path.exists() for path in tmp_path.iterdir()), "a refused command wrote"

@@ -7,6 +7,7 @@ committed reports under ``reports/`` are rebuilt only by ``scripts/rebuild_repor
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from fomc.errors import FomcInputError
@@ -126,11 +127,11 @@ def run_validate(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_run(args: argparse.Namespace) -> int:
+def prepare_run(args: argparse.Namespace) -> Callable[[], int]:
+    """Check ``fomc run``'s options, its study file and its results folder (no Taichi, nothing
+    written); return the run."""
     from fomc.study.config import load_study
-    from fomc.study.progress import Progress
-    from fomc.study.run import run_study
-    from fomc.study.store import exclusive, open_for_writing
+    from fomc.study.store import open_for_writing
 
     if args.workers is not None and args.workers < 1:
         raise FomcInputError(
@@ -139,12 +140,26 @@ def run_run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     study = load_study(args.study)
     out = args.out or default_out(study)
+    # a folder fomc may not write is refused before Taichi or a cluster starts
+    open_for_writing(out)
+    return lambda: _run(args, study, out)
+
+
+def run_run(args: argparse.Namespace) -> int:
+    """``fomc run`` from parsed arguments (the engine already started)."""
+    return prepare_run(args)()
+
+
+def _run(args: argparse.Namespace, study, out: Path) -> int:
+    from fomc.study.progress import Progress
+    from fomc.study.run import run_study
+    from fomc.study.store import exclusive
+
     say = (lambda message: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
     say(_describe(study))
     command = " ".join(["fomc", *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
-    # a folder fomc may not write is refused before a cluster starts; the store stays locked
-    # from here to the end of its report (a second run into it now is refused with one line)
-    open_for_writing(out)
+    # the store stays locked from here to the end of its report (a second run into it now is
+    # refused with one line)
     with exclusive(out):
         cluster = None
         if args.scheduler is not None or args.workers is not None:

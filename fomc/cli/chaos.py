@@ -130,7 +130,7 @@ OPTIONS = {"alpha": "--alpha", "t_end": "--t-end", "transient": "--transient", "
 
 def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, args,
                 sweep) -> None:  # fmt: skip
-    """The run's sizes within a study's bounds (:mod:`fomc.study.config`): the order, the
+    """The run's sizes within a study's bounds (:mod:`fomc.validate`): the order, the
     forcing frequency, the steps of a forcing period and of each horizon, the state bound, the
     sweep's values. Raises a FomcInputError naming the option."""
     from fomc import validate as limits
@@ -192,7 +192,8 @@ def prepare_command(args: argparse.Namespace, stream: Any = None):
     from fomc.cli.checks import finite_values, lookup, named_as_options
     from fomc.io.output_folder import claim
     from fomc.model.plants import get_plant
-    from fomc.study.config import MAX_CELLS, MAX_STATE
+    from fomc.study.config import MAX_CELLS  # a sweep has at most as many values as cells
+    from fomc.validate import MAX_STATE
 
     stream = sys.stdout if stream is None else stream
     plant = lookup("--system", get_plant, args.system)

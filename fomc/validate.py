@@ -8,6 +8,7 @@ nesting, cells) are :mod:`fomc.study.config`'s.
 """
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -126,3 +127,29 @@ def check_flag(field: str, value: Any) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise FomcInputError(field, value, "true or false")
     return bool(value)
+
+
+#: The target rules of the orbit search: the orbit the shadowing test picks, the largest or the
+#: smallest unstable orbit, or orbit K of the search's list.
+RULES = ("shadowed", "largest", "smallest", "index:K")
+#: The largest K of "index:K": a search keeps at most ``starts`` (24 by default) distinct orbits.
+MAX_ORBIT_INDEX = 999
+_INDEX_RULE = re.compile(r"index:([0-9]{1,3})")
+
+
+def parse_orbit_rule(rule: object, field: str = "plant.orbit_rule") -> tuple[str, int | None]:
+    """``rule`` as (kind, K): ("shadowed" | "largest" | "smallest", None) or ("index", K).
+
+    The one parser of target rules (a study file's ``plant.orbit_rule``, ``fomc upo --rule``);
+    anything else is a :class:`FomcInputError` naming ``field`` and the allowed forms. Whether
+    orbit K exists is known only after the search (:func:`find_orbits` says so, naming ``field``).
+    """
+    if isinstance(rule, str):
+        if rule in RULES[:3]:
+            return rule, None
+        match = _INDEX_RULE.fullmatch(rule)
+        if match:
+            return "index", int(match.group(1))
+    raise FomcInputError(
+        field, rule, f"shadowed, largest, smallest or index:K with K = 0 .. {MAX_ORBIT_INDEX}"
+    )

@@ -20,8 +20,9 @@ import pytest
 import fomc
 from fomc.errors import FomcInputError
 from fomc.orbits import search as orbit_search
-from fomc.orbits.search import OrbitSearch, find_orbits, parse_orbit_rule
+from fomc.orbits.search import OrbitSearch, find_orbits
 from fomc.study.config import StudyErrors, study_from_mapping
+from fomc.validate import parse_orbit_rule
 
 ROOT = Path(__file__).resolve().parents[1]
 T = 2 * math.pi  # the Duffing paper scenario's period

@@ -205,8 +205,7 @@ def resolve_setup(
     from fomc.grid import adjusted_step, step_count
     from fomc.model.plants import get_plant
     from fomc.model.plants.base import named_values
-    from fomc.orbits.search import parse_orbit_rule
-    from fomc.validate import check_number, check_vector
+    from fomc.validate import check_number, check_vector, parse_orbit_rule
 
     plant = get_plant(system) if isinstance(system, str) else system
     chosen = plant.scenario(scenario)

@@ -30,7 +30,6 @@ Results are cached on disk (JSON) keyed by plant (its name and a hash of its mod
 import hashlib
 import json
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,12 +40,9 @@ from fomc.model.loop import adjusted_step, run_loop
 from fomc.model.plants.base import Plant
 from fomc.orbits.harmonic_balance import Orbit, series_of, solve_harmonic_balance
 from fomc.provenance import plant_code_digest
+from fomc.validate import parse_orbit_rule
 
 SEARCH_VERSION = 3
-RULES = ("shadowed", "largest", "smallest", "index:K")
-#: The largest K of "index:K": a search keeps at most ``starts`` (24 by default) distinct orbits.
-MAX_ORBIT_INDEX = 999
-_INDEX_RULE = re.compile(r"index:([0-9]{1,3})")
 
 
 @dataclass(frozen=True)
@@ -345,24 +341,6 @@ def find_orbits(
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(search.to_dict()))
     return _with_rule(search, rule, rule_field)
-
-
-def parse_orbit_rule(rule: object, field: str = "plant.orbit_rule") -> tuple[str, int | None]:
-    """``rule`` as (kind, K): ("shadowed" | "largest" | "smallest", None) or ("index", K).
-
-    The one parser of target rules (a study file's ``plant.orbit_rule``, ``fomc upo --rule``);
-    anything else is a :class:`FomcInputError` naming ``field`` and the allowed forms. Whether
-    orbit K exists is known only after the search (:func:`find_orbits` says so, naming ``field``).
-    """
-    if isinstance(rule, str):
-        if rule in RULES[:3]:
-            return rule, None
-        match = _INDEX_RULE.fullmatch(rule)
-        if match:
-            return "index", int(match.group(1))
-    raise FomcInputError(
-        field, rule, f"shadowed, largest, smallest or index:K with K = 0 .. {MAX_ORBIT_INDEX}"
-    )
 
 
 def _with_rule(search: OrbitSearch, rule: str, field: str = "plant.orbit_rule") -> OrbitSearch:

@@ -528,7 +528,7 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
     from fomc.model import setup as loop_setup
     from fomc.model.plants import get_plant, plant_names
     from fomc.model.plants.base import named_values
-    from fomc.orbits.search import parse_orbit_rule
+    from fomc.validate import parse_orbit_rule
 
     if "plant" not in data:  # said once, for the whole file
         return None

@@ -7,9 +7,10 @@ holds examples and ``fomc validate STUDY.toml`` checks one. Every mistake become
 allowed; :func:`load_study` raises them together (:class:`StudyErrors`), one line each (at most
 :data:`MAX_ERRORS`; a mistake made in many sweep cells is one line with the count of cells).
 
-Times are seconds or multiples of the UPO period written ``"4T"`` / ``"0.5T"``. Distributions:
-a number (fixed), ``{distribution = "uniform", low, high}`` or ``{distribution = "normal", mean,
-std}``; vectors take a list per bound, or one number for every component.
+Times are seconds or multiples of the UPO period written ``"4T"`` / ``"0.5T"``. What is sampled
+per trajectory, ``[uncertainty]`` (every quantity by name with its own law, the compact shorthand
+of earlier studies, the design), is parsed by :mod:`fomc.study.uncertainty` through the same
+checker.
 
 A sweep is a grid: ``[sweep]`` maps dotted paths of the study (any scalar setting outside
 ``[study]`` and ``[engine]``, which apply to every cell) to lists of distinct scalar values; each
@@ -43,6 +44,13 @@ from typing import Any
 
 from fomc.errors import FomcInputError, shown
 from fomc.grid import step_count
+from fomc.study import uncertainty as _laws
+from fomc.study.uncertainty import (  # noqa: F401  (also read as config.NAME)
+    DESIGNS,
+    DISTRIBUTIONS,
+    Distribution,
+    Uncertainty,
+)
 from fomc.validate import (  # noqa: F401  (the shared bounds, also read as config.NAME)
     FORCING_RANGE,
     MAX_CHUNK_BYTES,
@@ -59,11 +67,10 @@ from fomc.validate import (  # noqa: F401  (the shared bounds, also read as conf
 )
 
 #: The layout version of :meth:`Study.resolved` (for manifests): raise it when a key changes.
-RESOLVED_FORMAT = 1
+RESOLVED_FORMAT = 2
 TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", "engine", "sweep")
 #: Tables that apply to the whole study: a sweep cannot vary them per cell.
 STUDY_WIDE = ("study", "engine", "sweep")
-DISTRIBUTIONS = ("uniform", "normal")
 #: The most cells a sweep may have: each cell is validated (and later searched for orbits) on
 #: its own; 1000 cells validate in well under a second.
 MAX_CELLS = 1000
@@ -100,63 +107,6 @@ class StudyErrors(FomcInputError):
 
     def __str__(self) -> str:
         return self.args[0]
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """A scalar draw: ``kind`` "fixed" (``low`` is the value), "uniform" (low, high) or
-    "normal" (low = mean, high = std)."""
-
-    kind: str
-    low: float
-    high: float = 0.0
-
-    def draw(self, generator) -> float:
-        if self.kind == "fixed":
-            return self.low
-        if self.kind == "uniform":
-            return float(generator.uniform(self.low, self.high))
-        return float(generator.normal(self.low, self.high))
-
-    def resolved(self) -> dict[str, Any]:
-        """As JSON-able data: {"value"}, {"distribution": "uniform", "low", "high"} or
-        {"distribution": "normal", "mean", "std"}."""
-        if self.kind == "fixed":
-            return {"value": self.low}
-        if self.kind == "uniform":
-            return {"distribution": "uniform", "low": self.low, "high": self.high}
-        return {"distribution": "normal", "mean": self.low, "std": self.high}
-
-
-@dataclass(frozen=True)
-class Uncertainty:
-    """What is sampled per trajectory. ``theta``: (kind, relative) with kind "none", "uniform"
-    (theta_nom (1 + U(-r, r))) or "normal" (theta_nom (1 + N(0, r))); ``initial_state``: one
-    Distribution per plant state; ``disturbance``: bias and per-component amplitude, angular
-    frequency [rad/s] and phase [rad]."""
-
-    theta_kind: str
-    theta_relative: float
-    initial_state: tuple[Distribution, ...]
-    bias: Distribution
-    components: int
-    amplitude: Distribution
-    frequency: Distribution
-    phase: Distribution
-
-    def resolved(self) -> dict[str, Any]:
-        """As JSON-able data, every distribution spelled out."""
-        return {
-            "theta": {"distribution": self.theta_kind, "relative": self.theta_relative},
-            "initial_state": [d.resolved() for d in self.initial_state],
-            "disturbance": {
-                "components": self.components,
-                "bias": self.bias.resolved(),
-                "amplitude": self.amplitude.resolved(),
-                "frequency": self.frequency.resolved(),
-                "phase": self.phase.resolved(),
-            },
-        }
 
 
 @dataclass(frozen=True)
@@ -468,58 +418,6 @@ def _time(check: _Checker, value: Any, path: str, period: float, low: float = 0.
     return seconds
 
 
-def _distribution(
-    check: _Checker, value: Any, path: str, low_bound: float, high_bound: float
-) -> Distribution:
-    """A fixed number, uniform (low, high) or normal (mean, std) within [low_bound, high_bound]
-    (the normal's mean; its std at most the width of the range)."""
-    if not isinstance(value, dict):
-        return Distribution("fixed", check.number(value, path, low=low_bound, high=high_bound))
-    spec = check.table(value, path, ("distribution", "low", "high", "mean", "std"))
-    kind = check.text(spec.get("distribution"), f"{path}.distribution", DISTRIBUTIONS)
-    if kind == "uniform":
-        low = check.number(spec.get("low"), f"{path}.low", low=low_bound, high=high_bound)
-        high = check.number(spec.get("high"), f"{path}.high", low=low_bound, high=high_bound)
-        if low > high:
-            check.fail(f"{path}.low", low, f"low <= high = {high:g}")
-        return Distribution("uniform", low, high)
-    mean = check.number(spec.get("mean"), f"{path}.mean", low=low_bound, high=high_bound)
-    std = check.number(spec.get("std"), f"{path}.std", low=0.0, high=high_bound - low_bound)
-    return Distribution("normal", mean, std)
-
-
-def _vector_distribution(check: _Checker, spec: dict, path: str, n: int):
-    """initial_state: uniform low/high (lists of n or numbers), normal mean/std, or value; every
-    component within +-MAX_STATE."""
-    kind = spec.get("distribution", "fixed" if "value" in spec else None)
-    if kind == "fixed":
-        values = _components(check, spec.get("value"), f"{path}.value", n)
-        return tuple(Distribution("fixed", v) for v in values)
-    kind = check.text(kind, f"{path}.distribution", DISTRIBUTIONS)
-    first, second = ("low", "high") if kind == "uniform" else ("mean", "std")
-    lows = _components(check, spec.get(first), f"{path}.{first}", n)
-    highs = _components(check, spec.get(second), f"{path}.{second}", n)
-    out = []
-    for i, (low, high) in enumerate(zip(lows, highs, strict=True)):
-        if kind == "uniform" and low > high:
-            check.fail(f"{path}.low[{i}]", low, f"low <= high = {high:g}")
-        if kind == "normal" and high < 0:
-            check.fail(f"{path}.std[{i}]", high, "a number >= 0")
-        out.append(Distribution(kind, low, high))
-    return tuple(out)
-
-
-def _components(check: _Checker, value: Any, path: str, n: int) -> list[float]:
-    """A list of n numbers, or one number for every component, each within +-MAX_STATE."""
-    bound = {"low": -MAX_STATE, "high": MAX_STATE}
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return [check.number(value, path, **bound)] * n
-    if not isinstance(value, list) or len(value) != n:
-        check.fail(path, value, f"a list of {n} numbers (one per plant state) or one number")
-        return [0.0] * n
-    return [check.number(v, f"{path}[{i}]", **bound) for i, v in enumerate(value)]
-
-
 def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) -> Cell | None:
     """One cell's values, resolved by the pieces of :func:`fomc.model.setup.resolve_setup` (the
     scenario's period, the default step and switch-on, the adjusted step, the step counts, the
@@ -630,8 +528,6 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         )  # fmt: skip
         times_fit = False
 
-    uncertainty = _uncertainty(check, data.get("uncertainty", {}), plant, dt)
-
     controllers = {}
     specs = check.table(
         data.get("controllers", {}), "controllers", list(_keys(data.get("controllers", {})))
@@ -664,6 +560,16 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
     steady_steps = max(1, round(steady / dt))
     if times_fit and not check.failed("metrics.steady_window"):
         _check_window(check, t_end, control_on, period, steady, steady_given, control_on_given)
+    trajectories = data.get("study", {}).get("trajectories", 100) if isinstance(
+        data.get("study"), dict) else None  # fmt: skip
+    facts = _laws.CellFacts(
+        plant=plant, dt=dt, alpha=alpha, period=period, t_end=t_end, control_on=control_on,
+        steady=steady_steps * dt, controllers=controllers, coordinates=coordinates,
+        trajectories=trajectories if isinstance(trajectories, int) and not isinstance(
+            trajectories, bool) and trajectories >= 1 else None,
+        seconds=lambda value, path: _time(check, value, path, period),
+    )  # fmt: skip
+    uncertainty = _uncertainty(check, data.get("uncertainty", {}), facts)
     if check.errors:
         return None
     return Cell(
@@ -743,52 +649,10 @@ def _controller(check: _Checker, spec: Any, path: str, plant, alpha: float, cont
     return settings
 
 
-def _uncertainty(check: _Checker, data: Any, plant, dt: float) -> Uncertainty:
-    spec = check.table(data, "uncertainty", ("theta", "initial_state", "disturbance"))
-    theta = check.table(spec.get("theta", {}), "uncertainty.theta", ("distribution", "relative"))
-    theta_kind = check.text(
-        theta.get("distribution", "none"), "uncertainty.theta.distribution",
-        ("none", *DISTRIBUTIONS),
-    )  # fmt: skip
-    relative = check.number(theta.get("relative", 0.0), "uncertainty.theta.relative", low=0.0,
-                            high=1.0)  # fmt: skip
-    initial = spec.get("initial_state", {"value": list(plant.initial_state)})
-    initial = check.table(
-        initial,
-        "uncertainty.initial_state",
-        ("distribution", "low", "high", "mean", "std", "value"),
-    )
-    initial_state = _vector_distribution(check, initial, "uncertainty.initial_state", plant.n)
-    disturbance = check.table(
-        spec.get("disturbance", {}), "uncertainty.disturbance",
-        ("components", "bias", "amplitude", "frequency", "phase"),
-    )  # fmt: skip
-    from fomc.model.disturbance import MAX_TONES
-
-    components = check.integer(
-        disturbance.get("components", 0), "uncertainty.disturbance.components", 0, MAX_TONES, 0
-    )
-    path = "uncertainty.disturbance"
-    nyquist = math.pi / dt  # a faster tone is aliased on the step grid: it is not what was asked
-    return Uncertainty(
-        theta_kind=theta_kind,
-        theta_relative=relative,
-        initial_state=initial_state,
-        bias=_distribution(
-            check, disturbance.get("bias", 0.0), f"{path}.bias", -MAX_STATE, MAX_STATE
-        ),
-        components=components,
-        amplitude=_distribution(
-            check, disturbance.get("amplitude", 0.0), f"{path}.amplitude", 0.0, MAX_STATE
-        ),
-        frequency=_distribution(
-            check, disturbance.get("frequency", 1.0), f"{path}.frequency", 0.0, nyquist
-        ),
-        # an angle: one turn either way holds every phase
-        phase=_distribution(
-            check, disturbance.get("phase", 0.0), f"{path}.phase", -2 * math.pi, 2 * math.pi
-        ),
-    )
+def _uncertainty(check: _Checker, data: Any, facts: _laws.CellFacts) -> Uncertainty:
+    """``[uncertainty]`` of a cell: :func:`fomc.study.uncertainty.parse` (its laws, the compact
+    shorthand, the design)."""
+    return _laws.parse(check, data, facts)
 
 
 def _keys(table: Any) -> list:
@@ -1171,4 +1035,6 @@ def load_study(path: str | Path) -> Study:
         raise FomcInputError(
             "study file", where, f"valid TOML ({shown(str(error), 160)})"
         ) from None
-    return study_from_mapping(data)
+    from fomc.study.designs import absolute_paths
+
+    return study_from_mapping(absolute_paths(data, path.absolute().parent))  # a design: beside it

@@ -37,7 +37,7 @@ import os
 import platform
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -92,69 +92,217 @@ def plan(study: Study) -> list[Chunk]:
 
 @dataclass
 class _CellContext:
+    """What a chunk of ``cell`` needs: the plant, the controllers' context and the reference orbit
+    at the cell's order, the orbit's description for the manifest, and ``orders``: {alpha:
+    (context, reference)} for every order the cell samples (empty when it samples none)."""
+
     cell: Cell
     plant: object
     context: object
     reference: object
     orbit: dict
+    orders: dict = field(default_factory=dict)
+
+    def at(self, alpha: float) -> tuple:
+        """(context, reference orbit) at the order ``alpha``."""
+        if alpha in self.orders:
+            return self.orders[alpha]
+        return self.context, self.reference
 
 
-def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True) -> _CellContext:
-    from fomc.model.plants import get_plant
+def _search(cell: Cell, plant, alpha: float, use_cache: bool):
     from fomc.orbits import find_orbits
 
-    plant = get_plant(cell.system)
-    say(f"cell {cell.index}: period-{cell.period:.4g} orbits of {plant.name} (harmonic balance)")
-    search = find_orbits(
-        plant, alpha=cell.alpha, period=cell.period, theta=plant.theta, constants=cell.constants,
+    return find_orbits(
+        plant, alpha=alpha, period=cell.period, theta=plant.theta, constants=cell.constants,
         harmonics=cell.harmonics, rule=cell.orbit_rule, dt=cell.dt, use_cache=use_cache,
     )  # fmt: skip
-    target = search.target if search.target_index is not None else None
+
+
+def _sampled_orders(cell: Cell) -> tuple[float, ...]:
+    """The orders the cell samples (empty when alpha is not a sampled quantity)."""
+    if "alpha" not in cell.uncertainty.declared:
+        return ()
+    return cell.uncertainty.orders(cell.alpha)
+
+
+def _check_targets(cell: Cell, plant, alpha: float, target) -> None:
     for name, settings in cell.controllers.items():
         if settings.needs_orbit and target is None:
             where = ", ".join(f"{path} = {value!r}" for path, value in cell.coordinates.items())
             raise FomcInputError(
                 f"controllers.{name}", f"kind = {settings.name!r} (it tracks the UPO)",
                 f"a controller that needs no orbit, or a plant with an unstable period-T orbit: "
-                f"the orbit search of {plant.name} at alpha = {cell.alpha:g}, T = "
+                f"the orbit search of {plant.name} at alpha = {alpha:g}, T = "
                 f"{cell.period:.6g} s found none in cell {cell.index}"
                 + (f" ({where})" if where else "") + " (see fomc upo)",
             )  # fmt: skip
+
+
+def _orbit_description(search) -> dict:
+    target = search.target if search.target_index is not None else None
     orbit = {"found": len(search.orbits), "target_index": search.target_index}
     if target is not None:
         orbit.update(harmonics=target.harmonics, residual=target.residual,
                      amplitude=target.amplitude())  # fmt: skip
-    return cell_context(cell, target, orbit)
+    return orbit
 
 
-def cell_context(cell: Cell, target, orbit: dict | None = None) -> _CellContext:
+def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True) -> _CellContext:
+    from fomc.model.plants import get_plant
+
+    plant = get_plant(cell.system)
+    say(f"cell {cell.index}: period-{cell.period:.4g} orbits of {plant.name} (harmonic balance)")
+    search = _search(cell, plant, cell.alpha, use_cache)
+    target = search.target if search.target_index is not None else None
+    orders = _sampled_orders(cell)
+    if not orders:  # the cell's own order runs: its controllers need its orbit
+        _check_targets(cell, plant, cell.alpha, target)
+    orbit = _orbit_description(search)
+    targets = {}
+    for alpha in orders:  # each sampled order: its own orbit (the UPO depends on the order)
+        if alpha == cell.alpha:
+            found = search
+        else:
+            say(f"cell {cell.index}: orbits at the sampled order alpha = {alpha:g}")
+            found = _search(cell, plant, alpha, use_cache)
+        targets[alpha] = found.target if found.target_index is not None else None
+        _check_targets(cell, plant, alpha, targets[alpha])
+        orbit.setdefault("orders", {})[repr(alpha)] = _orbit_description(found)
+    return cell_context(cell, target, orbit, targets=targets)
+
+
+def cell_context(cell: Cell, target, orbit: dict | None = None, *, targets=None,
+                 use_cache: bool = True) -> _CellContext:  # fmt: skip
     """What a chunk of ``cell`` needs, given the cell's target orbit (found by the client): the
-    same object whether the chunk runs here or on a cluster worker."""
+    same object whether the chunk runs here or on a cluster worker. ``targets``: {alpha: orbit}
+    for the orders the cell samples (None: searched here, from the orbit cache where it holds
+    them)."""
     from fomc.model.controllers.base import Context
     from fomc.model.plants import get_plant
 
     plant = get_plant(cell.system)
     context = Context(orbit=target, alpha=cell.alpha, nominal_theta=plant.theta,
                       constants=cell.constants)  # fmt: skip
-    return _CellContext(cell, plant, context, target, orbit or {})
+    orders = {}
+    for alpha in _sampled_orders(cell):
+        if targets is not None and alpha in targets:
+            found = targets[alpha]
+        else:
+            search = _search(cell, plant, alpha, use_cache)
+            found = search.target if search.target_index is not None else None
+        orders[alpha] = (Context(orbit=found, alpha=alpha, nominal_theta=plant.theta,
+                                 constants=cell.constants), found)  # fmt: skip
+    return _CellContext(cell, plant, context, target, orbit or {}, orders)
 
 
-def _run_scenarios(study: Study, prepared: _CellContext, controller, scenarios, **options):
-    """One controller on sampled scenarios of a cell: the one run_loop call of a study (the
-    chunks and the sample time series differ only in ``options``)."""
+@dataclass(frozen=True)
+class _Launch:
+    """One run_loop call of a chunk: the positions ``rows`` of its scenarios that share the order
+    ``alpha``, with the context and the reference orbit(s) at that order."""
+
+    rows: np.ndarray
+    alpha: float
+    context: object
+    reference: object
+    found: np.ndarray
+
+
+def _launches(cell: Cell, prepared: _CellContext, scenarios, own: bool) -> list[_Launch]:
+    """The chunk's scenarios grouped by order (one group when the cell samples none): the engine
+    marches one order per launch. ``own``: each scenario's own orbit as its reference."""
+    batch = len(scenarios.indices)
+    if scenarios.alpha is None or "alpha" not in cell.uncertainty.declared:
+        groups = [(np.arange(batch), cell.alpha)]
+    else:
+        groups = [(np.flatnonzero(scenarios.alpha == a), float(a))
+                  for a in dict.fromkeys(scenarios.alpha.tolist())]  # fmt: skip
+    out = []
+    for rows, alpha in groups:
+        context, reference = prepared.at(alpha)
+        if own and reference is not None:
+            reference = _own_orbits(cell, prepared.plant, reference, scenarios.theta[rows],
+                                    alpha)  # fmt: skip
+        found = np.array([orbit is not None for orbit in reference], dtype=bool) if isinstance(
+            reference, list) else np.full(len(rows), reference is not None)  # fmt: skip
+        out.append(_Launch(rows, alpha, context, reference, found))
+    return out
+
+
+def _each(controller, name: str, scenarios, rows):
+    """The settings of controller ``name`` for the scenarios at ``rows``: ``controller`` itself
+    when no scenario changes it, else one settings object per scenario (its control_on and the
+    settings the study samples)."""
+    from dataclasses import replace
+
+    changes = dict(scenarios.settings.get(name, {}))
+    if scenarios.control_on is not None and "control_on" in scenarios.declared:
+        changes["t_on"] = scenarios.control_on
+    if not changes:
+        return controller
+    cache = {}
+    out = []
+    for row in rows:
+        key = tuple((setting, float(values[row])) for setting, values in changes.items())
+        if key not in cache:
+            cache[key] = replace(controller, **dict(key))
+        out.append(cache[key])
+    return out
+
+
+def _run_scenarios(study: Study, prepared: _CellContext, controller, scenarios, *,
+                   launch: _Launch | None = None, **options):  # fmt: skip
+    """One controller on sampled scenarios of a cell at one order: the one run_loop call of a
+    study (the chunks and the sample series differ only in ``options``). ``controller``: one
+    settings object or one per scenario; ``launch``: the order and its context (None: the
+    cell's)."""
     from fomc.model.loop import run_loop
 
     cell = prepared.cell
+    alpha, context = (cell.alpha, prepared.context) if launch is None else \
+        (launch.alpha, launch.context)  # fmt: skip
     return run_loop(
-        prepared.plant, controller, initial_states=scenarios.initial_state, alpha=cell.alpha,
+        prepared.plant, controller, initial_states=scenarios.initial_state, alpha=alpha,
         dt=cell.dt, t_end=cell.t_end, theta=scenarios.theta, constants=cell.constants,
-        disturbances=scenarios.disturbance, period=cell.period, context=prepared.context,
+        disturbances=scenarios.disturbance, period=cell.period, context=context,
         memory=study.memory, **options,
     )  # fmt: skip
 
 
+def _subset(solution, rows):
+    """The solution of the trajectories at ``rows`` (what summarize reads)."""
+    from dataclasses import replace
+
+    return replace(solution, y=solution.y[rows], aux=solution.aux[rows],
+                   observed=solution.observed[rows], final_state=solution.final_state[rows],
+                   status=solution.status[rows],
+                   steps_completed=solution.steps_completed[rows])  # fmt: skip
+
+
+def _metrics(solution, cell: Cell, each, controller, found) -> dict:
+    """The in-kernel metrics of one launch, times after each scenario's own switch-on."""
+    from fomc.metrics import in_kernel as loop_metrics
+
+    if not isinstance(each, list):
+        return loop_metrics.summarize(solution, dt=cell.dt, t_on=controller.t_on,
+                                      has_reference=found, dwell=cell.steady_steps)  # fmt: skip
+    t_on = np.array([settings.t_on for settings in each])
+    out: dict = {}
+    for value in dict.fromkeys(t_on.tolist()):  # one summary per distinct switch-on time
+        rows = np.flatnonzero(t_on == value)
+        part = loop_metrics.summarize(_subset(solution, rows), dt=cell.dt, t_on=value,
+                                      has_reference=found[rows], dwell=cell.steady_steps)
+        for name, column in part.items():
+            out.setdefault(name, np.full(solution.batch, np.nan))[rows] = column
+    return out
+
+
 def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.DataFrame, float]:
-    """The rows of one chunk (every controller on the same scenarios) and the kernel seconds."""
+    """The rows of one chunk (every controller on the same scenarios) and the kernel seconds.
+
+    The chunk's scenarios run in one launch per controller, or, where the cell samples the order,
+    one per controller and distinct order (the engine marches one order per launch); the rows
+    come back in trajectory order."""
     from fomc.engine.status import describe
     from fomc.metrics import in_kernel as loop_metrics
 
@@ -162,66 +310,95 @@ def run_chunk(study: Study, prepared: _CellContext, chunk: Chunk) -> tuple[pd.Da
     scenarios = sample(study.seed, cell, np.arange(chunk.start, chunk.stop))
     sampled = scenarios.columns(plant)
     settings = loop_metrics.MetricSettings(cell.tolerance, cell.steady_steps)
-    reference = prepared.reference
-    if cell.reference == "own" and reference is not None:
-        reference = _own_orbits(cell, plant, reference, scenarios.theta)
-    found = np.array([orbit is not None for orbit in reference], dtype=bool) if isinstance(
-        reference, list) else np.full(len(scenarios.indices), reference is not None)  # fmt: skip
-    observe = loop_metrics.LoopMetrics(settings, reference)
+    launches = _launches(cell, prepared, scenarios, own=cell.reference == "own")
+    batch = len(scenarios.indices)
+    found = np.empty(batch, dtype=bool)
+    for launch in launches:
+        found[launch.rows] = launch.found
     frames, kernel_seconds = [], 0.0
     for name, controller in cell.controllers.items():
-        solution = _run_scenarios(
-            study, prepared, controller, scenarios, observe=observe,
-            save_every=step_count(cell.t_end, cell.dt),
-        )  # fmt: skip
-        kernel_seconds += solution.wall_seconds
-        # times after switch-on: what a comparison across switch-on times needs
-        metrics = loop_metrics.summarize(
-            solution, dt=cell.dt, t_on=controller.t_on, has_reference=found,
-            dwell=cell.steady_steps,
-        )  # fmt: skip
-        convergence = metrics.get("convergence_time", np.full(solution.batch, np.nan))
-        k_hat = np.full(solution.batch, np.nan)
-        if "k_hat" in solution.state_names:
-            k_hat = solution.final_state[:, solution.state_names.index("k_hat")]
-        columns = {
-            "cell": np.full(solution.batch, cell.index),
-            **{path: np.full(solution.batch, value) for path, value in cell.coordinates.items()},
+        parts = []
+        for launch in launches:
+            part = scenarios if len(launches) == 1 else scenarios.rows(launch.rows)
+            each = _each(controller, name, scenarios, launch.rows)
+            solution = _run_scenarios(
+                study, prepared, each, part, launch=launch,
+                save_every=step_count(cell.t_end, cell.dt),
+                observe=loop_metrics.LoopMetrics(settings, launch.reference),
+            )  # fmt: skip
+            kernel_seconds += solution.wall_seconds
+            # times after switch-on: what a comparison across switch-on times needs
+            parts.append((launch, solution, _metrics(solution, cell, each, controller,
+                                                     launch.found)))  # fmt: skip
+        columns = _rows_of(parts, batch)
+        frames.append(pd.DataFrame({
+            "cell": np.full(batch, cell.index),
+            **{path: np.full(batch, value) for path, value in cell.coordinates.items()},
             "trajectory": scenarios.indices,
-            "controller": np.full(solution.batch, name),
-            "status": np.array([describe(int(code)) for code in solution.status]),
+            "controller": np.full(batch, name),
+            "status": np.array([describe(int(code)) for code in columns["status"]]),
             "reference_found": found,
-            "converged": np.isfinite(convergence),
-            "convergence_time": convergence,
-            "periodicity_time": metrics["periodicity_time"],
-            "steady_state_error": metrics.get(
-                "steady_state_error", np.full(solution.batch, np.nan)
-            ),
-            "steady_state_error_max": metrics.get(
-                "steady_state_error_max", np.full(solution.batch, np.nan)
-            ),
-            "periodicity_error": metrics["periodicity_error"],
-            "periodicity_error_max": metrics["periodicity_error_max"],
-            "control_rms": metrics["control_rms"],
-            "control_peak": metrics["control_peak"],
-            "control_steady_rms": metrics["control_steady_rms"],
-            "k_hat_final": np.where(solution.status == 0, k_hat, np.nan),
-            "state_peak": metrics["state_peak"],
-            "steps_completed": solution.steps_completed,
-            **sampled,
-        }
-        frames.append(pd.DataFrame(columns))
+            "converged": np.isfinite(columns["convergence_time"]),
+            **{metric: columns[metric] for metric in _METRICS},
+            "k_hat_final": np.where(columns["status"] == 0, columns["k_hat"], np.nan),
+            "state_peak": columns["state_peak"],
+            "steps_completed": columns["steps_completed"],
+            **_own_columns(sampled, name, cell),
+        }))  # fmt: skip
     return pd.concat(frames, ignore_index=True), kernel_seconds
 
 
-def _own_orbits(cell: Cell, plant, nominal, thetas: np.ndarray) -> list:
+#: The metrics of a row between ``converged`` and ``k_hat_final``, in the table's order.
+_METRICS = ("convergence_time", "periodicity_time", "steady_state_error", "steady_state_error_max",
+            "periodicity_error", "periodicity_error_max", "control_rms", "control_peak",
+            "control_steady_rms")  # fmt: skip
+
+
+def _rows_of(parts, batch: int) -> dict[str, np.ndarray]:
+    """The launches' results as (B,) columns in trajectory order: status, k_hat, steps_completed
+    and the metrics (NaN where a launch has none: no reference orbit)."""
+    out: dict[str, np.ndarray] = {}
+    for launch, solution, metrics in parts:
+        k_hat = np.full(solution.batch, np.nan)
+        if "k_hat" in solution.state_names:
+            k_hat = solution.final_state[:, solution.state_names.index("k_hat")]
+        values = {"status": solution.status, "k_hat": k_hat,
+                  "steps_completed": solution.steps_completed, **metrics}  # fmt: skip
+        if len(parts) == 1:  # one launch: its arrays as they are
+            out = dict(values)
+            break
+        for name, column in values.items():
+            if name not in out:
+                out[name] = np.full(batch, np.nan) if column.dtype.kind == "f" else \
+                    np.zeros(batch, dtype=column.dtype)  # fmt: skip
+            out[name][launch.rows] = column
+    for name in ("convergence_time", "steady_state_error", "steady_state_error_max"):
+        out.setdefault(name, np.full(batch, np.nan))  # no reference in any launch
+    return out
+
+
+def _own_columns(sampled: dict, controller: str, cell: Cell) -> dict:
+    """The sampled columns of a row of ``controller``: a sampled setting of another controller is
+    NaN in its rows (it did not act there)."""
+    out = {}
+    for column, values in sampled.items():
+        target = None
+        if column in cell.uncertainty.declared:
+            target = cell.uncertainty.quantity(column).target
+        if target is not None and target[0] == "setting" and target[1] != controller:
+            values = np.full(len(values), np.nan)
+        out[column] = values
+    return out
+
+
+def _own_orbits(cell: Cell, plant, nominal, thetas: np.ndarray, alpha: float | None = None):
     """Each sampled plant's own period-T orbit, by batched Newton from the nominal UPO (None where
     it does not converge: the perturbation moved the orbit too far, or destroyed it)."""
     from fomc.orbits.harmonic_balance import solve_harmonic_balance_batch
 
     return solve_harmonic_balance_batch(
-        plant, nominal.coefficients[0], period=cell.period, alpha=cell.alpha, thetas=thetas,
-        constants=cell.constants,
+        plant, nominal.coefficients[0], period=cell.period,
+        alpha=cell.alpha if alpha is None else alpha, thetas=thetas, constants=cell.constants,
     )  # fmt: skip
 
 
@@ -481,7 +658,12 @@ def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress,
 
 def _gather(study: Study, paths: list[Path]) -> pd.DataFrame:
     """Every chunk, in the canonical order: cell, controller (study order), trajectory."""
-    table = pd.concat([pd.read_parquet(path) for path in paths], ignore_index=True)
+    return _gather_frames(study, [pd.read_parquet(path) for path in paths])
+
+
+def _gather_frames(study: Study, frames: list[pd.DataFrame]) -> pd.DataFrame:
+    """Chunks' rows in the canonical order: cell, controller (study order), trajectory."""
+    table = pd.concat(frames, ignore_index=True)
     order = {name: position for position, name in enumerate(study.cells[0].controllers)}
     table["_controller_order"] = table["controller"].map(order)
     table = table.sort_values(["cell", "_controller_order", "trajectory"], kind="stable")
@@ -500,23 +682,29 @@ def _samples(study: Study, prepared: dict) -> pd.DataFrame:
         # observer only reads the state, so the series are the same bit for bit, and a study
         # compiles one kernel per controller instead of two
         settings = loop_metrics.MetricSettings(cell.tolerance, cell.steady_steps)
+        launches = _launches(cell, cell_context, scenarios, own=False)
         for name, controller in cell.controllers.items():
-            solution = _run_scenarios(
-                study, cell_context, controller, scenarios, save_every=study.sample_every,
-                observe=loop_metrics.LoopMetrics(settings, cell_context.reference),
-            )  # fmt: skip
-            reference = None
-            if cell_context.reference is not None:
-                reference = cell_context.reference(solution.t)
-            for b, index in enumerate(scenarios.indices):
-                frame = {
-                    "cell": cell.index, "trajectory": int(index), "controller": name,
-                    "t": solution.t,
-                }  # fmt: skip
-                for i in range(plant.n):
-                    frame[f"x{i + 1}"] = solution.y[b, :, i]
-                    if reference is not None:
-                        frame[f"x{i + 1}_upo"] = reference[:, i]
-                frame["u"] = solution.aux[b, :, 0]
-                frames.append(pd.DataFrame(frame))
+            series = {}
+            for launch in launches:
+                part = scenarios if len(launches) == 1 else scenarios.rows(launch.rows)
+                solution = _run_scenarios(
+                    study, cell_context, _each(controller, name, scenarios, launch.rows), part,
+                    launch=launch, save_every=study.sample_every,
+                    observe=loop_metrics.LoopMetrics(settings, launch.reference),
+                )  # fmt: skip
+                reference = None
+                if launch.reference is not None:
+                    reference = launch.reference(solution.t)
+                for b, index in enumerate(part.indices):
+                    frame = {
+                        "cell": cell.index, "trajectory": int(index), "controller": name,
+                        "t": solution.t,
+                    }  # fmt: skip
+                    for i in range(plant.n):
+                        frame[f"x{i + 1}"] = solution.y[b, :, i]
+                        if reference is not None:
+                            frame[f"x{i + 1}_upo"] = reference[:, i]
+                    frame["u"] = solution.aux[b, :, 0]
+                    series[int(index)] = pd.DataFrame(frame)
+            frames.extend(series[int(index)] for index in scenarios.indices)  # trajectory order
     return pd.concat(frames, ignore_index=True)

@@ -8,7 +8,8 @@ that ``import fomc`` stays cheap and starts no Taichi):
   :func:`controller_names`, :class:`Disturbance`, :func:`run_loop`;
 - orbits: :func:`find_orbits`;
 - one scenario: :func:`simulate`, :class:`SimulationConfig`;
-- studies: :func:`load_study`, :func:`study_from_mapping`, :func:`run_study`;
+- studies: :func:`load_study`, :func:`study_from_mapping`, :func:`run_study`, :func:`evaluate`
+  (a design matrix of your own, one row per scenario, in the batched engine);
 - errors: :class:`FomcInputError` (every user error names its field and the allowed range).
 """
 
@@ -37,6 +38,7 @@ _WHERE = {
     "load_study": "fomc.study.config",
     "study_from_mapping": "fomc.study.config",
     "run_study": "fomc.study.run",
+    "evaluate": "fomc.study.evaluate",
     "FomcInputError": "fomc.errors",
 }
 

@@ -75,6 +75,10 @@ _SAMPLED = "fomc.study.sampling.Scenarios.columns"
 _FROM_SERIES = "fomc.metrics.from_series.trajectory_metrics"
 _CONTROLLER = "fomc.apps.simulate._controller_metrics"
 _FRAME = "fomc.apps.simulate._frame"
+#: A sampled controller setting's column: the controller's name, "_", one of the scalar settings
+#: of fomc's controllers (fomc.study.uncertainty.scalar_settings).
+_SETTING = (r"[A-Za-z0-9_][A-Za-z0-9_-]*_(u_max|bandwidth|mu|M|delta|gamma_k|k_hat0|"
+            r"memory_factor)")
 
 
 def _metric(name, unit, definition, *, table=(), json=(), series=(), pattern=None) -> Metric:
@@ -157,6 +161,17 @@ _ENTRIES = (
     _metric("disturbance_bound", "disturbance units", "k = |bias| + sum_k |amplitude_k|, the "
             "bound on |d(t)| that k_hat estimates",
             table=(_SAMPLED,)),
+    _metric("alpha", "-", "the sampled order of the plant and of the controllers' fractional "
+            "operators, with the reference orbit and the controllers' design at that order (a "
+            "column only where the study samples it: [uncertainty.quantities] or a design file)",
+            table=("fomc.study.sampling.sample", _SAMPLED)),
+    _metric("control_on", "s", "the sampled switch-on time t_on of every controller, from t = 0 "
+            "(a column only where the study samples it)",
+            table=("fomc.study.sampling.sample", _SAMPLED)),
+    _metric("<controller>_<setting>", "the setting's", "a sampled scalar setting of one "
+            "controller (linear_bandwidth, adaptive_mu, ...): the value in that controller's "
+            "rows, NaN in the other controllers' (a column only where the study samples it)",
+            table=("fomc.study.sampling.sample", _SAMPLED), pattern=_SETTING),
     # -- fomc simulate's own keys (metrics.json) ---------------------------------------------
     _metric("convergence_time_missing_reason", "-", "why convergence_time is null, as a "
             "sentence (the run stopped, the error was never below the tolerance, it was above "

@@ -409,6 +409,69 @@ def _what_was_run(manifest: dict, seed: int, controllers: list[str], cells: list
     )
 
 
+def _law_text(law) -> str:
+    """A resolved law (fomc.study.uncertainty.Distribution.resolved) in a few characters."""
+    kind = law.get("distribution")
+    number = _plain_number
+    if "relative" in law:
+        spread = "U" if kind == "uniform" else "N"
+        r = number(law.get("relative"), "g")
+        inner = f"-{r}, {r}" if spread == "U" else f"0, {r}"
+        return f"{number(law.get('nominal'), 'g')} (1 + {spread}({inner}))"
+    if kind == "uniform":
+        return f"U({number(law.get('low'), 'g')}, {number(law.get('high'), 'g')})"
+    if kind == "normal":
+        return f"N({number(law.get('mean'), 'g')}, {number(law.get('std'), 'g')})"
+    if kind == "truncated-normal":
+        return (f"N({number(law.get('mean'), 'g')}, {number(law.get('std'), 'g')}) on "
+                f"[{number(law.get('low'), 'g')}, {number(law.get('high'), 'g')}]")
+    if kind == "lognormal":
+        return f"lognormal(median {number(law.get('median'), 'g')}, sigma " \
+            f"{number(law.get('sigma'), 'g')})"  # fmt: skip
+    if kind == "choice":
+        values = law.get("values") if isinstance(law.get("values"), list) else []
+        return "one of {" + ", ".join(number(v, "g") for v in values[:8]) + \
+            (", ..." if len(values) > 8 else "") + "}"  # fmt: skip
+    return "?"
+
+
+def _design_text(manifest: dict) -> str:
+    """Which design drew the scenarios, what was sampled, and what the intervals assume."""
+    resolved = manifest.get("resolved") if isinstance(manifest.get("resolved"), dict) else {}
+    cells = resolved.get("cells") if isinstance(resolved.get("cells"), list) else []
+    spec = cells[0].get("uncertainty") if cells and isinstance(cells[0], dict) else None
+    spec = spec if isinstance(spec, dict) else {}
+    design = spec.get("design", "monte-carlo")  # a store before designs: Monte Carlo
+    quantities = spec.get("quantities") if isinstance(spec.get("quantities"), dict) else {}
+    drawn = [f"{name} ~ {_law_text(law)}" for name, law in quantities.items()
+             if isinstance(law, dict) and "distribution" in law]  # fmt: skip
+    independent = ("The Wilson intervals of shares, the bootstrap intervals of medians and the "
+                   "paired tests assume independent scenarios")  # fmt: skip
+    if isinstance(design, dict):
+        columns = design.get("columns") if isinstance(design.get("columns"), list) else []
+        text = (f"Design: the rows of the design file {design.get('file', '?')} "
+                f"({design.get('rows', '?')} scenarios; its columns "
+                f"{', '.join(str(c) for c in columns[:12])}{', ...' if len(columns) > 12 else ''}"
+                f" as given). {independent}: they hold if the file's rows are an independent "
+                "sample.")  # fmt: skip
+    elif design in ("sobol", "latin-hypercube"):
+        name = "a scrambled Sobol' sequence" if design == "sobol" else \
+            "a scrambled Latin hypercube"  # fmt: skip
+        text = (f"Design: {name} (keyed by the seed and the cell), each quantity through its "
+                f"law's inverse CDF: every scenario has the study's laws, but the scenarios are "
+                f"not independent draws. {independent}, and are computed as if they were: a "
+                "QMC design usually makes the actual error of an estimate smaller than they "
+                "state (never much larger for a Latin hypercube), but they do not measure it; "
+                "run the study with other seeds to see the spread.")  # fmt: skip
+    else:
+        text = ("Design: Monte Carlo, every scenario drawn independently from its own generator "
+                f"keyed by (seed, cell, trajectory). {independent}, as these are.")
+    if drawn:
+        shown = "; ".join(drawn[:16]) + ("; ..." if len(drawn) > 16 else "")
+        text += f" Sampled: {shown}."
+    return text
+
+
 def _definitions(tolerance_text: str, has_max: bool) -> str:
     text = (
         f"Converged: the tracking error ||x - x*|| to the reference UPO stays below the metric "
@@ -470,6 +533,7 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
 
     blocks = [_Block("h1", f"Study {study}"), _Block("h2", "What was run")]
     blocks.append(_Block("p", _what_was_run(manifest, seed, controllers, cells, n_per_cell)))
+    blocks.append(_Block("p", _design_text(manifest)))
     blocks.append(_Block("p", _definitions(_tolerance_text(tolerance), has_max)))
     blocks.append(_Block("h2", "Headline"))
     blocks.append(_Block("table", table=_headline(summary, axes, has_max)))

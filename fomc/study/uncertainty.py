@@ -403,6 +403,8 @@ def quantities_of(facts: CellFacts) -> dict[str, Quantity]:
     out["control_on"] = Quantity("control_on", ("control_on",), facts.control_on, 0.0,
                                  max(latest, 0.0), bounded=True, unit="s")  # fmt: skip
     for controller, settings in facts.controllers.items():
+        if "." in controller:  # its columns would read as sweep coordinates (dotted paths)
+            continue
         for setting in scalar_settings(settings):
             column = setting_column(controller, setting)
             value = getattr(settings, setting)

@@ -67,7 +67,7 @@ def unit_rows(design: str, seed: int, cell: int, d: int, n: int, start: int, sto
         return _latin_hypercube(seed, cell, d, n)[start:stop]
     from scipy.stats import qmc
 
-    engine = qmc.Sobol(d, scramble=True, rng=design_generator(seed, cell))
+    engine = qmc.Sobol(d, scramble=True, **random_source(design_generator(seed, cell)))
     with warnings.catch_warnings():  # n not a power of 2: a balance warning, not an error
         warnings.simplefilter("ignore")
         if start:
@@ -75,11 +75,23 @@ def unit_rows(design: str, seed: int, cell: int, d: int, n: int, start: int, sto
         return engine.random(stop - start)
 
 
+def random_source(generator: np.random.Generator) -> dict:
+    """The keyword scipy.stats.qmc takes a generator by: ``rng`` (scipy >= 1.15), ``seed``
+    before."""
+    import inspect
+
+    from scipy.stats import qmc
+
+    keyword = "rng" if "rng" in inspect.signature(qmc.Sobol.__init__).parameters else "seed"
+    return {keyword: generator}
+
+
 @functools.lru_cache(maxsize=2)
 def _latin_hypercube(seed: int, cell: int, d: int, n: int) -> np.ndarray:
     from scipy.stats import qmc
 
-    points = qmc.LatinHypercube(d, scramble=True, rng=design_generator(seed, cell)).random(n)
+    source = random_source(design_generator(seed, cell))
+    points = qmc.LatinHypercube(d, scramble=True, **source).random(n)
     points.setflags(write=False)
     return points
 
@@ -194,8 +206,11 @@ def _read_cached(resolved: str, size: int, mtime: int, suffix: str, where: str,
 
     try:
         if suffix == ".csv":
-            frame = pd.read_csv(resolved, float_precision="round_trip", encoding="utf-8",
-                                skipinitialspace=True)  # fmt: skip
+            # every number as written, to the last bit: pandas 3's parser is exact, pandas 2's
+            # only with round_trip (which pandas 3 deprecates)
+            exact = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 \
+                else {}  # fmt: skip
+            frame = pd.read_csv(resolved, encoding="utf-8", skipinitialspace=True, **exact)
         else:
             frame = pd.read_parquet(resolved)
     except MemoryError:
@@ -254,18 +269,20 @@ def check_design(check, table: DesignTable, uncertainty, facts, path: str) -> No
         values = table.column(name)
         law = uncertainty.law(name)
         low, high = quantity.low, quantity.high
-        if not law.is_fixed and law.kind != "choice":
+        if table.complete and not law.is_fixed and law.kind != "choice":
             support = law.support()
             low, high = max(low, support[0]), min(high, support[1])
         outside = np.flatnonzero((values < low) | (values > high))
-        if law.kind == "choice":
+        if table.complete and law.kind == "choice":
             outside = np.flatnonzero(~np.isin(values, np.asarray(law.values)) |
                                      (values < quantity.low) | (values > quantity.high))
         if outside.size:
             row = int(outside[0])
             allowed = f"{low:.8g} <= x <= {high:.8g}"
-            if law.kind == "choice":
-                allowed = f"one of the values of its choice law ({law.text()})"
+            if (low, high) != (quantity.low, quantity.high):
+                allowed += f" (the study's law of {name}: {law.text()})"
+            if table.complete and law.kind == "choice":
+                allowed = f"one of the values of the study's law of {name} ({law.text()})"
             elif quantity.name == "control_on":
                 allowed += " s (control_on + T + metrics.steady_window <= t_end)"
             check.fail(where, f"{table.source}: column {name!r} row {row} = {values[row]:.8g}",

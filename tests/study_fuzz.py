@@ -12,7 +12,10 @@ TOML by :func:`to_toml`). Kinds, each seeded so that a failure names a reproduci
 - unknown keys in every table, tables replaced by scalars, required keys removed;
 - sweeps: thousands of values, grids beyond the cell cap, list and table values, repeated values,
   study-wide paths, odd paths;
-- random mutations of a valid study (several at once), of the Duffing and the Gyro plant.
+- random mutations of a valid study (several at once), of the Duffing and the Gyro plant;
+- the per-quantity syntax (``QUANTITIES``): junk at every leaf of its ``[uncertainty]``, unknown
+  quantity names, every law with missing and junk parameters, designs and design files that are
+  junk, mutations (:func:`quantity_cases`).
 """
 
 from __future__ import annotations
@@ -52,6 +55,32 @@ BASE = {
     },
     "sweep": {"uncertainty.disturbance.amplitude.high": [0.0, 0.2]},
 }
+
+#: BASE with the per-quantity syntax: a law of every kind by name, a sampled order, switch-on and
+#: controller setting, and a Sobol' design (fomc.study.uncertainty).
+QUANTITIES = copy.deepcopy(BASE)
+QUANTITIES["uncertainty"] = {
+    "design": "sobol",
+    "theta": {"distribution": "uniform", "relative": 0.1},
+    "quantities": {
+        "theta1": {"distribution": "uniform", "low": -1.2, "high": -0.8},
+        "theta2": {"distribution": "normal", "relative": 0.05},
+        "theta3": 0.15,
+        "theta4": {"distribution": "truncated-normal", "mean": 0.3, "std": 0.05, "low": 0.2,
+                   "high": 0.4},
+        "x0_1": {"distribution": "lognormal", "median": 0.5, "sigma": 0.2},
+        "x0_2": {"distribution": "fixed", "value": 0.1},
+        "disturbance1_amplitude": {"distribution": "choice", "values": [0.0, 0.1],
+                                   "weights": [1.0, 3.0]},
+        "disturbance1_frequency": {"distribution": "uniform", "low": 0.5, "high": 3.0},
+        "disturbance_bias": {"distribution": "normal", "mean": 0.0, "std": 0.01},
+        "alpha": {"distribution": "choice", "values": [0.96, 0.98]},
+        "control_on": {"distribution": "uniform", "low": "0.5T", "high": "1.5T"},
+        "linear_bandwidth": {"distribution": "uniform", "relative": 0.5},
+        "adaptive_mu": {"distribution": "choice", "values": [0.25, 0.5]},
+    },
+}  # fmt: skip
+QUANTITIES["sweep"] = {"metrics.tolerance": [0.05, 0.1]}
 
 JUNK = [
     None,
@@ -210,6 +239,7 @@ def mapping_cases(seed: int = 0):
     for name in ("study", "plant", "controllers", "time"):
         yield f"no [{name}]", without(BASE, (name,))
     yield from _sweep_cases()
+    yield from quantity_cases(seed)
     for index in range(200):
         data = copy.deepcopy(BASE)
         for _ in range(generator.randint(1, 4)):
@@ -226,6 +256,58 @@ def mapping_cases(seed: int = 0):
         for _ in range(generator.randint(1, 3)):
             data = _mutate(generator, data)
         yield f"gyro mutation #{index}", data
+
+
+def quantity_cases(seed: int = 0):
+    """The per-quantity syntax and designs: junk at every leaf of QUANTITIES' [uncertainty],
+    unknown and odd quantity names, every law kind with missing and junk parameters, designs of
+    every name and junk, design files that are not there or not tables, random mutations."""
+    generator = random.Random(seed + 1)
+    yield "quantities", QUANTITIES
+    for path, _ in leaves(QUANTITIES["uncertainty"], ("uncertainty",)):
+        for value in generator.sample(JUNK, 12):  # (every junk value at every leaf: BASE's)
+            yield f"{'.'.join(path)} = {value!r:.40}", with_value(QUANTITIES, path, value)
+    where = ("uncertainty", "quantities")
+    for name in ("theta0", "theta5", "x0_0", "x0_3", "disturbance4_amplitude", "disturbance0_phase",
+                 "disturbance_bias_x", "adaptive_eta", "adaptive_t_on", "pyragas_gains",
+                 "nobody_mu", "linear_", "_mu", "", "a" * 5000, "alpha.x", "theta_psi2"):
+        yield f"quantity {name[:20]!r}", with_value(QUANTITIES, (*where, name), 0.1)
+    kinds = ("fixed", "uniform", "normal", "truncated-normal", "lognormal", "choice", "beta", "")
+    parameters = ("value", "low", "high", "mean", "std", "median", "sigma", "values", "weights",
+                  "relative", "colour")
+    for name in ("theta1", "x0_1", "disturbance2_frequency", "alpha", "control_on",
+                 "linear_bandwidth", "adaptive_u_max", "adaptive_delta"):
+        for kind in kinds:
+            yield f"{name} {kind} bare", with_value(QUANTITIES, (*where, name),
+                                                    {"distribution": kind})
+            for _ in range(4):  # a few laws with some parameters, one of them junk
+                parameter = generator.choice(parameters)
+                value = generator.choice([*JUNK, 0.5, -0.5, [0.5, 0.6], "2T", "0.7T"])
+                law = {"distribution": kind, "low": 0.1, "high": 0.2, "mean": 0.15,
+                       "std": 0.01, "median": 0.15, "sigma": 0.1, "values": [0.1, 0.2]}
+                law = {k: v for k, v in law.items() if generator.random() < 0.7}
+                law["distribution"] = kind
+                law[parameter] = value
+                yield (f"{name} {kind} {parameter} = {value!r:.30}",
+                       with_value(QUANTITIES, (*where, name), law))
+    for design in ("monte-carlo", "latin-hypercube", "sobol", "Sobol", "qmc", 3, [], {},
+                   {"file": ""}, {"file": "none.csv"}, {"file": "/dev/null"},
+                   {"file": "/dev/zero.csv"}, {"file": "/proc/self/status"}, {"file": "."},
+                   {"file": "/"}, {"file": "x.parquet", "rows": 3}, {"rows": 3},
+                   {"file": ["a.csv"]}, {"file": "a" * 5000 + ".csv"}):
+        yield f"design = {design!r:.40}", with_value(QUANTITIES, ("uncertainty", "design"),
+                                                     design)
+    yield "a sweep of designs", with_value(QUANTITIES, ("sweep",), {"uncertainty.design": [
+        "monte-carlo", "sobol", "latin-hypercube"]})  # fmt: skip
+    yield "a sweep of a law's bound", with_value(QUANTITIES, ("sweep",), {
+        "uncertainty.quantities.theta1.high": [-0.9, -0.8]})  # fmt: skip
+    yield "a sweep of a sampled setting", with_value(QUANTITIES, ("sweep",), {
+        "controllers.linear.bandwidth": [1.0, 2.0]})  # fmt: skip
+    for index in range(120):
+        data = copy.deepcopy(QUANTITIES)
+        for _ in range(generator.randint(1, 4)):
+            data = _mutate(generator, data)
+        yield f"quantities mutation #{index}", data
 
 
 def _sweep_cases():

@@ -166,7 +166,8 @@ def test_resolved_lists_every_setting_with_defaults_filled_in():
     assert cell["plant"]["constants"] == {"w": 1.0} and cell["plant"]["alpha"] == 0.98
     assert cell["metrics"]["steady_steps"] == 3 * cell["time"]["delay_steps"]
     assert resolved["engine"]["memory"] == {"kind": "compressed", "tolerance": 1e-10}
-    assert cell["uncertainty"]["initial_state"] == [{"value": 0.15}, {"value": 0.1}]
+    assert cell["uncertainty"]["quantities"]["x0_1"] == {"value": 0.15}  # every quantity's law
+    assert cell["uncertainty"]["quantities"]["x0_2"] == {"value": 0.1}
 
 
 @pytest.mark.parametrize(

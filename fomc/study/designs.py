@@ -13,7 +13,8 @@
 Both are keyed by (study seed, cell) through :func:`design_generator`, so that chunking, threads
 and workers never change a number, and both map their points in [0, 1)^d through each quantity's
 inverse CDF (:meth:`fomc.study.uncertainty.Distribution.ppf`), d being the quantities whose law
-is not fixed, in the canonical order of :class:`fomc.study.uncertainty.Uncertainty`.
+is not fixed, in the canonical order of :class:`fomc.study.uncertainty.Uncertainty` (which also
+checks a design table's values against the quantities: its ``check_design``).
 
 - ``{ file = "design.parquet" }`` (or ``.csv``; a path relative to the study file): a table whose
   named columns are quantities of the study (``theta1``, ``x0_2``, ``disturbance1_amplitude``,
@@ -245,64 +246,6 @@ def parse_design_file(check, spec: dict, path: str, trajectories: int | None):
         check.fail(f"{path}.file", f"{name} ({table.rows} rows)", f"a table of "
                    f"study.trajectories = {trajectories} rows (one per scenario)")  # fmt: skip
     return table
-
-
-def check_design(check, table: DesignTable, uncertainty, facts, path: str) -> None:
-    """The design's columns and values against the cell's quantities: every quantity the study
-    draws from a law is a column, every value is in its quantity's range (and in its law's support
-    where the study gives one), the order takes at most MAX_ORDERS values."""
-    from fomc.study.uncertainty import MAX_ORDERS, setting_error
-
-    where = f"{path}.file" if table.complete else path
-    missing = [q.name for q, law in uncertainty.quantities
-               if not law.is_fixed and q.name not in table.columns]  # fmt: skip
-    if missing and table.complete:
-        check.fail(where, f"{table.source}: no column {missing[0]!r}"
-                   + (f" (nor {', '.join(missing[1:4])})" if len(missing) > 1 else ""),
-                   "a column for every quantity the study draws from a law (or fix it in "
-                   "[uncertainty])")  # fmt: skip
-    for name in table.columns:
-        try:
-            quantity = uncertainty.quantity(name)
-        except KeyError:
-            continue  # an unknown column: said by parse
-        values = table.column(name)
-        law = uncertainty.law(name)
-        low, high = quantity.low, quantity.high
-        if table.complete and not law.is_fixed and law.kind != "choice":
-            support = law.support()
-            low, high = max(low, support[0]), min(high, support[1])
-        outside = np.flatnonzero((values < low) | (values > high))
-        if table.complete and law.kind == "choice":
-            outside = np.flatnonzero(~np.isin(values, np.asarray(law.values)) |
-                                     (values < quantity.low) | (values > quantity.high))
-        if outside.size:
-            row = int(outside[0])
-            allowed = f"{low:.8g} <= x <= {high:.8g}"
-            if (low, high) != (quantity.low, quantity.high):
-                allowed += f" (the study's law of {name}: {law.text()})"
-            if table.complete and law.kind == "choice":
-                allowed = f"one of the values of the study's law of {name} ({law.text()})"
-            elif quantity.name == "control_on":
-                allowed += " s (control_on + T + metrics.steady_window <= t_end)"
-            check.fail(where, f"{table.source}: column {name!r} row {row} = {values[row]:.8g}",
-                       allowed + (f"; {outside.size} such rows" if outside.size > 1 else ""))
-            continue
-        if name == "alpha":
-            distinct = np.unique(values)
-            if distinct.size > MAX_ORDERS:
-                check.fail(where, f"{table.source}: column 'alpha' with {distinct.size} distinct "
-                           "values", f"at most {MAX_ORDERS} orders (each needs its own orbit "
-                           "search and kernel launch)")  # fmt: skip
-        if quantity.target[0] == "setting":
-            _, controller, setting = quantity.target
-            settings = facts.controllers[controller]
-            for value in (values.min(), values.max()):
-                error = setting_error(settings, setting, value, facts.plant, facts.alpha)
-                if error is not None:
-                    check.fail(where, f"{table.source}: column {name!r} value {value:.8g}",
-                               f"values that {controller} accepts: {error.allowed}")  # fmt: skip
-                    break
 
 
 def absolute_paths(data: Any, folder: Path) -> Any:

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from fomc.errors import FomcInputError
+from fomc.study import designs
 from fomc.validate import MAX_STATE, MIN_ALPHA
 
 DISTRIBUTIONS = ("fixed", "uniform", "normal", "truncated-normal", "lognormal", "choice")
@@ -456,9 +457,13 @@ def _range(quantity: Quantity) -> str:
 
 
 def _number(check, facts: CellFacts, value, path: str, quantity: Quantity, **bounds) -> float:
-    """A number for ``quantity`` (a time text "4T" for control_on), finite; None-safe."""
+    """A number for ``quantity`` (a time text "4T" for control_on) within ``bounds``, or the
+    bounds' ``default`` (the mistake recorded)."""
     if quantity.name == "control_on" and isinstance(value, str):
-        return facts.seconds(value, path)
+        seconds = facts.seconds(value, path)
+        if check.failed(path):
+            return bounds.get("default", 0.0)
+        value = seconds
     return check.number(value, path, **bounds)
 
 
@@ -759,8 +764,6 @@ def parse(check, data: Any, facts: CellFacts) -> Uncertainty:
         own[name] = parse_law(check, value, where, quantity, facts)
 
     # the design
-    from fomc.study import designs
-
     design = spec.get("design", "monte-carlo")
     file_columns: tuple[str, ...] = ()
     table = None
@@ -809,10 +812,66 @@ def parse(check, data: Any, facts: CellFacts) -> Uncertainty:
                               facts.trajectories or 0)
     facts_alpha_checks(check, uncertainty, facts)
     if not isinstance(design, str):
-        designs.check_design(check, design, uncertainty, facts, "uncertainty.design")
+        check_design(check, design, uncertainty, facts, "uncertainty.design")
     elif design != "monte-carlo":
         designs.check_generated(check, design, uncertainty, facts.trajectories)
     return uncertainty
+
+
+def check_design(check, table: designs.DesignTable, uncertainty, facts, path: str) -> None:
+    """The design's columns and values against the cell's quantities: every quantity the study
+    draws from a law is a column, every value is in its quantity's range (and in its law's support
+    where the study gives one), the order takes at most MAX_ORDERS values."""
+    where = f"{path}.file" if table.complete else path
+    missing = [q.name for q, law in uncertainty.quantities
+               if not law.is_fixed and q.name not in table.columns]  # fmt: skip
+    if missing and table.complete:
+        check.fail(where, f"{table.source}: no column {missing[0]!r}"
+                   + (f" (nor {', '.join(missing[1:4])})" if len(missing) > 1 else ""),
+                   "a column for every quantity the study draws from a law (or fix it in "
+                   "[uncertainty])")  # fmt: skip
+    for name in table.columns:
+        try:
+            quantity = uncertainty.quantity(name)
+        except KeyError:
+            continue  # an unknown column: said by parse
+        values = table.column(name)
+        law = uncertainty.law(name)
+        low, high = quantity.low, quantity.high
+        if table.complete and not law.is_fixed and law.kind != "choice":
+            support = law.support()
+            low, high = max(low, support[0]), min(high, support[1])
+        outside = np.flatnonzero((values < low) | (values > high))
+        if table.complete and law.kind == "choice":
+            outside = np.flatnonzero(~np.isin(values, np.asarray(law.values)) |
+                                     (values < quantity.low) | (values > quantity.high))
+        if outside.size:
+            row = int(outside[0])
+            allowed = f"{low:.8g} <= x <= {high:.8g}"
+            if (low, high) != (quantity.low, quantity.high):
+                allowed += f" (the study's law of {name}: {law.text()})"
+            if table.complete and law.kind == "choice":
+                allowed = f"one of the values of the study's law of {name} ({law.text()})"
+            elif quantity.name == "control_on":
+                allowed += " s (control_on + T + metrics.steady_window <= t_end)"
+            check.fail(where, f"{table.source}: column {name!r} row {row} = {values[row]:.8g}",
+                       allowed + (f"; {outside.size} such rows" if outside.size > 1 else ""))
+            continue
+        if name == "alpha":
+            distinct = np.unique(values)
+            if distinct.size > MAX_ORDERS:
+                check.fail(where, f"{table.source}: column 'alpha' with {distinct.size} distinct "
+                           "values", f"at most {MAX_ORDERS} orders (each needs its own orbit "
+                           "search and kernel launch)")  # fmt: skip
+        if quantity.target[0] == "setting":
+            _, controller, setting = quantity.target
+            settings = facts.controllers[controller]
+            for value in (values.min(), values.max()):
+                error = setting_error(settings, setting, value, facts.plant, facts.alpha)
+                if error is not None:
+                    check.fail(where, f"{table.source}: column {name!r} value {value:.8g}",
+                               f"values that {controller} accepts: {error.allowed}")  # fmt: skip
+                    break
 
 
 def _known_columns(check, table, catalogue: dict, where: str) -> tuple[str, ...]:

@@ -142,6 +142,16 @@ def test_a_design_file_s_rows_reach_the_kernel_unchanged(monkeypatch, tmp_path):
                                         row["disturbance1_frequency"], row["disturbance1_phase"]),)
     assert setup.controllers[0].t_on == row["control_on"]
     assert setup.controllers[0].bandwidth == row["linear_bandwidth"]
+    from fomc.apps.simulate import simulate  # and it runs to the row's metrics
+
+    metrics = simulate(setup).metrics["linear"]
+    stored = table.query("trajectory == 4 and controller == 'linear'").iloc[0]
+    for name in ("convergence_time", "periodicity_time", "steady_state_error", "control_rms",
+                 "state_peak", "steps_completed"):  # fmt: skip
+        if pd.isna(stored[name]):
+            assert metrics[name] is None or np.isnan(metrics[name]), name
+        else:
+            assert stored[name] == pytest.approx(metrics[name], rel=1e-9, abs=1e-9), name
     # a changed file is a different study: a resumed run and a replay refuse it
     changed = design.copy()
     changed.loc[0, "x0_1"] = 0.5
@@ -351,3 +361,20 @@ def test_a_design_file_that_is_not_a_file_is_refused(tmp_path):
         study_from_mapping(data)
     assert {"uncertainty.design.path", "uncertainty.design.file"} <= {
         e.field for e in raised.value.errors}  # fmt: skip
+
+
+def test_the_readme_s_evaluate_example_runs(capsys):
+    """The README's fomc.evaluate example, as it is written there."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    block = readme.split("**From Python**", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        exec(compile(block, "README.md", "exec"), {})
+    finally:
+        os.chdir(cwd)
+    printed = capsys.readouterr().out
+    assert "linear_bandwidth" in printed and len(printed.splitlines()) == 4

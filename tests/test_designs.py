@@ -305,3 +305,27 @@ def test_sampled_order_switch_on_and_settings_are_columns_of_their_own():
     assert np.all((columns["control_on"] >= 0.5 * period) & (columns["control_on"] <= period))
     assert set(np.unique(columns["linear_bandwidth"])) == {1.0, 3.0}
     assert parsed.cells[0].uncertainty.orders(0.98) == (0.95, 0.98)
+
+
+def test_the_fuzz_s_per_quantity_study_validates_and_runs(tmp_path):
+    """tests/study_fuzz.py's QUANTITIES (a law of every kind, a sampled order, switch-on and two
+    controller settings, a Sobol' design, two cells), as TOML, runs to its whole table."""
+    import pandas as pd
+    from study_fuzz import QUANTITIES, to_toml
+
+    from fomc.study.config import load_study
+    from fomc.study.run import TABLE, run_study
+
+    path = tmp_path / "quantities.toml"
+    path.write_text(to_toml(QUANTITIES))
+    parsed = load_study(path)
+    assert parsed.digest == study_from_mapping(QUANTITIES).digest
+    run_study(parsed, tmp_path / "store")
+    table = pd.read_parquet(tmp_path / "store" / TABLE)
+    assert len(table) == 4 * 3 * 2  # trajectories x controllers x cells
+    for column in ("alpha", "control_on", "linear_bandwidth", "adaptive_mu", "theta4", "x0_1"):
+        assert column in table, column
+    assert table["status"].isin(["OK", "OUT_OF_BOUNDS", "NON_FINITE", "SINGULAR"]).all()
+    linear = table["controller"] == "linear"
+    assert table.loc[~linear, "linear_bandwidth"].isna().all()
+    assert table.loc[linear, "linear_bandwidth"].notna().all()

@@ -104,8 +104,9 @@ class _CellContext:
     orders: dict = field(default_factory=dict)
 
     def at(self, alpha: float) -> tuple:
-        """(context, reference orbit) at the order ``alpha``."""
-        if alpha in self.orders:
+        """(context, reference orbit) at the order ``alpha`` (one the cell samples, where it
+        samples any)."""
+        if self.orders:
             return self.orders[alpha]
         return self.context, self.reference
 

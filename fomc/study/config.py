@@ -210,7 +210,7 @@ class Cell:
             },
             "uncertainty": self.uncertainty.resolved(),
             "controllers": {
-                name: {"kind": settings.name, **settings.resolved_settings(plant)}
+                name: _controller_settings(settings, plant)
                 for name, settings in self.controllers.items()
             },
             "metrics": {
@@ -222,9 +222,25 @@ class Cell:
         }
 
 
+def _controller_settings(settings, plant) -> dict[str, Any]:
+    """A controller's settings as it runs, no null among them: ``u_max`` "inf" where u is not
+    saturated (the JSON spelling of +infinity: |u| <= inf); the linear controller's gains
+    "auto" where the gain rule sets them from the target orbit (the manifest's cells record the
+    gains used)."""
+    out = {"kind": settings.name, **settings.resolved_settings(plant)}
+    if "u_max" in out and out["u_max"] is None:
+        out["u_max"] = "inf"
+    return out
+
+
 @dataclass(frozen=True)
 class Study:
-    """A validated study: its cells and what applies to all of them."""
+    """A validated study: its cells and what applies to all of them.
+
+    Build one from a study file (:func:`load_study`) or from the same tables as Python data
+    (:meth:`from_dict`); :meth:`with_values` gives a changed copy. ``sweep`` lists the axes of
+    the sweep, each the dotted paths that vary together (one path, or a ``[[sweep.zip]]``
+    table's)."""
 
     name: str
     seed: int
@@ -237,6 +253,59 @@ class Study:
     keep: tuple[int, ...]
     source: dict[str, Any] = field(repr=False)
     description: str = ""
+    sweep: tuple[tuple[str, ...], ...] = ()
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Study:
+        """The study of ``data``, the tables of a study file as Python data (``{"study": {"name":
+        ...}, "plant": {...}, ...}``), validated: every mistake raised together
+        (:class:`StudyErrors`), each naming its dotted field. The same as
+        :func:`study_from_mapping`."""
+        return study_from_mapping(data)
+
+    def with_values(self, values: dict[str, Any]) -> Study:
+        """A copy of this study with settings changed by dotted path, validated again:
+        ``study.with_values({"study.trajectories": 50, "time.t_end": "10T"})`` (a table given
+        as a path replaces it whole: ``{"sweep": {...}}``; None removes a setting)."""
+        if not isinstance(values, dict):
+            raise FomcInputError("values", values, 'a dict of dotted paths to values, e.g. '
+                                 '{"study.trajectories": 50}')  # fmt: skip
+        data = copy.deepcopy(self.source)
+        for path, value in values.items():
+            parts = path.split(".") if isinstance(path, str) else []
+            if not parts or not all(parts):
+                raise FomcInputError(str(path), value, "a dotted path of the study file, e.g. "
+                                     '"study.trajectories"')  # fmt: skip
+            node = data
+            for i, part in enumerate(parts[:-1]):
+                child = node.get(part)
+                if child is None:
+                    child = node[part] = {}
+                if not isinstance(child, dict):
+                    raise FomcInputError(path, value, f"a path through tables: "
+                                         f"{'.'.join(parts[: i + 1])} is not a table")  # fmt: skip
+                node = child
+            if value is None:
+                node.pop(parts[-1], None)
+            else:
+                node[parts[-1]] = copy.deepcopy(value)
+        return study_from_mapping(data)
+
+    def __repr__(self) -> str:
+        cell = self.cells[0]
+        axes = "; ".join(" & ".join(paths) + f" in {len(set(positions))} values" for paths,
+                         positions in self.sweep_positions().items())  # fmt: skip
+        return (
+            f"<Study {self.name!r}: {self.trajectories} trajectories x {len(self.cells)} cell(s)"
+            f"{f' ({axes})' if axes else ''} x {len(cell.controllers)} controller(s) "
+            f"({', '.join(cell.controllers)}); {cell.system}, alpha = {cell.alpha:g}, "
+            f"T = {cell.period:.6g} s, t_end = {cell.t_end:.6g} s; seed {self.seed}>"
+        )
+
+    def sweep_positions(self) -> dict[tuple[str, ...], list[tuple]]:
+        """Each sweep axis (its paths) -> its values in every cell, in cell order."""
+        return {paths: [tuple(cell.coordinates[p] for p in paths) for cell in self.cells]
+                for paths in self.sweep}  # fmt: skip
 
     @property
     def series_indices(self) -> list[int]:
@@ -915,17 +984,18 @@ def study_from_mapping(data: Any) -> Study:
     axes = _sweep_axes(check, data)
     cells, cell_errors = [], []
     shared = {k: v for k, v in data.items() if k != "sweep"}
-    combinations = itertools.product(*(values for _, values in axes))
+    combinations = _sweep_cells(axes)
     if check.failed("sweep"):  # too many cells to look at: the sweep's own mistake is enough
         combinations = iter(())
-    for index, combination in enumerate(combinations):
-        coordinates = {path: value for (path, _), value in zip(axes, combination, strict=True)}
+    for index, coordinates in enumerate(combinations):
         cell_check = _Checker()
         cell = _resolve_cell(cell_check, _with_values(shared, coordinates), index, coordinates)
         cell_errors.append((coordinates, _unique(cell_check.errors)))
         if cell is not None:
             cells.append(cell)
     errors = _unique(check.errors) + _merge_cell_errors(cell_errors)
+    if not errors:
+        errors = _duplicate_cells(cells, axes)
     if not errors:
         series = len(set(range(min(samples, trajectories))) | set(keep))
         errors = _size_errors(cells, trajectories, chunk, memory, series, sample_every)
@@ -934,7 +1004,7 @@ def study_from_mapping(data: Any) -> Study:
     return Study(
         name=name, seed=seed, trajectories=trajectories, cells=tuple(cells), memory=memory,
         chunk=chunk, samples=min(samples, trajectories), sample_every=sample_every, keep=keep,
-        source=data, description=description,
+        source=data, description=description, sweep=tuple(axis.paths for axis in axes),
     )  # fmt: skip
 
 
@@ -1017,65 +1087,192 @@ def _size_errors(
     return errors
 
 
-def _sweep_axes(check: _Checker, data: dict) -> list[tuple[str, list]]:
-    """The ``[sweep]`` table as (dotted path, distinct scalar values) axes, checked: paths to a
-    per-cell scalar setting, at most MAX_CELLS cells in all."""
+#: The key of ``[sweep]`` that holds zipped axes (``[[sweep.zip]]``): no setting is named "zip".
+ZIP = "zip"
+
+
+@dataclass(frozen=True)
+class SweepAxis:
+    """One axis of the sweep's grid: a swept setting (``paths`` of one) or settings that vary
+    together (a ``[[sweep.zip]]`` table: several paths, one value of each per position).
+    ``values[i]`` holds position i's value of every path; ``field`` names the axis in errors."""
+
+    paths: tuple[str, ...]
+    values: tuple[tuple[Any, ...], ...]
+    field: str
+    zipped: bool = False
+
+    def label(self, path: str) -> str:
+        """The field of one of its paths: ``sweep.plant.alpha``, ``sweep.zip[0].plant.alpha``."""
+        return f"{self.field}.{path}" if self.zipped else self.field
+
+
+def _sweep_axes(check: _Checker, data: dict) -> list[SweepAxis]:
+    """The ``[sweep]`` table as axes of the grid, checked: each key a dotted path to a per-cell
+    scalar setting with a list of values (a grid axis), and ``zip``, one table (or a list of
+    tables, ``[[sweep.zip]]``) of such paths whose lists have one length and vary together (one
+    axis); no setting swept twice, distinct cells, at most MAX_CELLS cells in all (a zip counts
+    once: its length)."""
     sweep = check.table(data.get("sweep", {}), "sweep", _keys(data.get("sweep", {})))
-    axes = []
-    for path, values in sweep.items():
-        where = f"sweep.{path}"
-        if not isinstance(path, str):
-            check.fail(where, values, "a dotted path to a setting of this study")
+    axes: list[SweepAxis] = []
+    swept: dict[str, str] = {}  # path -> the field that sweeps it
+    for key, values in sweep.items():
+        if key == ZIP:
+            if isinstance(values, list) and not values:
+                check.fail(f"sweep.{ZIP}", values, "a table of settings that vary together, or "
+                           "a list of them ([[sweep.zip]] tables)")  # fmt: skip
+            zips = values if isinstance(values, list) else [values]
+            for k, table in enumerate(zips):
+                where = f"sweep.{ZIP}[{k}]" if isinstance(values, list) else f"sweep.{ZIP}"
+                axis = _zip_axis(check, data, table, where, swept)
+                if axis is not None:
+                    axes.append(axis)
             continue
-        top = path.split(".", 1)[0]
-        if top in STUDY_WIDE:
-            check.fail(
-                where, values, f"a per-cell setting: [{top}] applies to every cell "
-                "(study.*, engine.* and sweep cannot vary per cell)",
-            )  # fmt: skip
-            continue
-        try:
-            current = _get(data, path)
-        except KeyError:
-            current = None
-            if top not in TOP_LEVEL or not _settable(data, path):
-                check.fail(where, values, "a dotted path to a setting of this study")
-                continue
-        if isinstance(current, (dict, list)):
-            check.fail(where, values, "a path to a scalar setting, not a table or list")
-            continue
-        if not isinstance(values, list) or not values:
-            check.fail(where, values, "a non-empty list of values")
-            continue
-        if len(values) > MAX_CELLS:
-            check.fail(where, f"{len(values)} values", f"at most {MAX_CELLS} sweep cells in all")
-            continue
-        bad = [i for i, v in enumerate(values) if not isinstance(v, _SCALAR)]
-        if bad:
-            check.fail(
-                f"{where}[{bad[0]}]", values[bad[0]],
-                "a number, string or boolean (one value of a scalar setting per cell)"
-                + (f"; {len(bad)} such values" if len(bad) > 1 else ""),
-            )  # fmt: skip
-            continue
-        seen: dict[tuple, int] = {}
-        repeated = None
-        for i, v in enumerate(values):
-            key = (type(v) is bool, type(v) is str, v)
-            if key in seen:
-                repeated = (i, v, seen[key])
-                break
-            seen[key] = i
-        if repeated is not None:
-            i, v, first = repeated
-            check.fail(f"{where}[{i}]", v, f"distinct values (the same as [{first}]: one cell)")
-            continue
-        axes.append((path, values))
-    cells = math.prod(len(values) for _, values in axes)
+        where = f"sweep.{key}"
+        checked = _sweep_values(check, data, key, values, where, swept)
+        if checked is not None:
+            axes.append(SweepAxis((key,), tuple((v,) for v in checked), where))
+    cells = math.prod(len(axis.values) for axis in axes)
     if cells > MAX_CELLS:
-        sizes = " x ".join(str(len(values)) for _, values in axes)
+        sizes = " x ".join(str(len(axis.values)) for axis in axes)
         check.fail("sweep", f"{cells} cells ({sizes})", f"at most {MAX_CELLS} sweep cells")
     return axes
+
+
+def _zip_axis(check: _Checker, data: dict, table: Any, where: str, swept: dict):
+    """One ``[[sweep.zip]]`` table: paths to lists of one length, the positions distinct."""
+    if not isinstance(table, dict) or not table:
+        check.fail(where, table, "a table of dotted paths to lists of values that vary together, "
+                   'e.g. { "plant.alpha" = [0.9, 1.0], "time.dt" = [0.01, 0.005] }')  # fmt: skip
+        return None
+    paths, columns = [], []
+    for path, values in table.items():
+        checked = _sweep_values(check, data, path, values, f"{where}.{path}", swept,
+                                distinct=False)  # fmt: skip
+        if checked is not None:
+            paths.append(path)
+            columns.append(checked)
+    if len(paths) < len(table):
+        return None
+    lengths = {len(column) for column in columns}
+    if len(lengths) > 1:
+        check.fail(
+            where, ", ".join(f"{path}: {len(column)} values" for path, column in
+                             zip(paths, columns, strict=True)),
+            "lists of one length: the settings of a zip vary together, one cell per position "
+            "(for every combination, sweep them as separate [sweep] keys)",
+        )  # fmt: skip
+        return None
+    positions = list(zip(*columns, strict=True))
+    seen: dict[tuple, int] = {}
+    for i, position in enumerate(positions):
+        key = tuple(_value_key(v) for v in position)
+        if key in seen:
+            check.fail(
+                where, dict(zip(paths, position, strict=True)),
+                f"distinct positions: position {i} has the values of position {seen[key]} "
+                "(one cell)",
+            )  # fmt: skip
+            return None
+        seen[key] = i
+    return SweepAxis(tuple(paths), tuple(positions), where, zipped=True)
+
+
+def _value_key(value: Any) -> tuple:
+    """What makes two sweep values the same cell: 1 and 1.0 are, True and 1 and "1" are not."""
+    return (type(value) is bool, type(value) is str, value)
+
+
+def _sweep_values(check: _Checker, data: dict, path: Any, values: Any, where: str, swept: dict,
+                  distinct: bool = True) -> list | None:  # fmt: skip
+    """The values of one swept path (checked: a per-cell scalar setting, a non-empty list of
+    scalars, distinct unless ``distinct`` is False, swept once), or None (mistake recorded)."""
+    if not isinstance(path, str):
+        check.fail(where, values, "a dotted path to a setting of this study")
+        return None
+    top = path.split(".", 1)[0]
+    if top in STUDY_WIDE:
+        check.fail(
+            where, values, f"a per-cell setting: [{top}] applies to every cell "
+            "(study.*, engine.* and sweep cannot vary per cell)",
+        )  # fmt: skip
+        return None
+    try:
+        current = _get(data, path)
+    except KeyError:
+        current = None
+        if top not in TOP_LEVEL or not _settable(data, path):
+            check.fail(where, values, "a dotted path to a setting of this study")
+            return None
+    if isinstance(current, (dict, list)):
+        check.fail(where, values, "a path to a scalar setting, not a table or list")
+        return None
+    if path in swept:
+        check.fail(where, values, f"a setting swept once (it is swept by {swept[path]} already)")
+        return None
+    if not isinstance(values, list) or not values:
+        check.fail(where, values, "a non-empty list of values")
+        return None
+    if len(values) > MAX_CELLS:
+        check.fail(where, f"{len(values)} values", f"at most {MAX_CELLS} sweep cells in all")
+        return None
+    bad = [i for i, v in enumerate(values) if not isinstance(v, _SCALAR)]
+    if bad:
+        check.fail(
+            f"{where}[{bad[0]}]", values[bad[0]],
+            "a number, string or boolean (one value of a scalar setting per cell)"
+            + (f"; {len(bad)} such values" if len(bad) > 1 else ""),
+        )  # fmt: skip
+        return None
+    if distinct:
+        seen: dict[tuple, int] = {}
+        for i, v in enumerate(values):
+            key = _value_key(v)
+            if key in seen:
+                check.fail(f"{where}[{i}]", v, f"distinct values (the same as [{seen[key]}]: one "
+                           "cell)")  # fmt: skip
+                return None
+            seen[key] = i
+    swept[path] = where
+    return values
+
+
+def _sweep_cells(axes: list[SweepAxis]):
+    """Every cell's coordinates ({path: value}, in the order of the axes and their paths): the
+    grid of the axes, the last varying fastest."""
+    for combination in itertools.product(*(axis.values for axis in axes)):
+        yield {
+            path: value
+            for axis, position in zip(axes, combination, strict=True)
+            for path, value in zip(axis.paths, position, strict=True)
+        }
+
+
+def _duplicate_cells(cells: list[Cell], axes: list[SweepAxis]) -> list[FomcInputError]:
+    """Two cells that resolve to the same settings (a swept value that changes nothing: two
+    steps adjusted to one T / round(T / dt), "4T" and the same time in seconds) are one run
+    done twice: said once, naming the swept setting."""
+    seen: dict[str, Cell] = {}
+    for cell in cells:
+        resolved = cell.resolved()
+        resolved.pop("index")
+        resolved.pop("coordinates")
+        key = json.dumps(resolved, sort_keys=True, default=repr)
+        first = seen.setdefault(key, cell)
+        if first is cell:
+            continue
+        differ = [p for p in cell.coordinates if first.coordinates[p] != cell.coordinates[p]
+                  or type(first.coordinates[p]) is not type(cell.coordinates[p])]  # fmt: skip
+        path = differ[0] if differ else next(iter(cell.coordinates), "sweep")
+        axis = next((a for a in axes if path in a.paths), None)
+        field = axis.label(path) if axis is not None else "sweep"
+        return [FomcInputError(
+            field, [first.coordinates.get(path), cell.coordinates.get(path)],
+            f"values that make different cells: cells {first.index} and {cell.index} resolve to "
+            "the same settings, one run done twice (e.g. two steps adjusted to the same "
+            'T / round(T / dt), or "4T" and the same time in seconds)',
+        )]  # fmt: skip
+    return []
 
 
 def _merge_cell_errors(cell_errors: list[tuple[dict, list[FomcInputError]]]):

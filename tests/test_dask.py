@@ -112,7 +112,7 @@ def test_an_unreachable_scheduler_is_a_clear_error_within_the_timeout():
     with pytest.raises(FomcInputError) as raised:
         Cluster.connect("tcp://127.0.0.1:9", timeout=3)
     assert time.monotonic() - start < 20
-    assert raised.value.field == "--scheduler"
+    assert raised.value.field == "scheduler"  # fomc run names its option: --scheduler
     assert "no answer within 3 s" in str(raised.value)
 
 
@@ -122,5 +122,5 @@ def test_a_malformed_scheduler_address_is_refused_at_once_with_the_reason(addres
     with pytest.raises(FomcInputError) as raised:
         Cluster.connect(address, timeout=10)
     assert time.monotonic() - start < 5  # measured: about 0.01 s; no connection is tried
-    assert raised.value.field == "--scheduler"
+    assert raised.value.field == "scheduler"
     assert "not an address" in str(raised.value) and "no answer" not in str(raised.value)

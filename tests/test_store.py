@@ -460,7 +460,8 @@ def test_resuming_a_store_of_another_fomc_version_or_format_is_refused(store, ca
     _edit_manifest(store, lambda m: m["versions"].update(fomc="0.0.1"))
     with pytest.raises(FomcInputError) as raised:
         run_study(study_from_mapping(SMALL), store, resume=True)
-    assert raised.value.field == "--resume" and "written by fomc 0.0.1" in str(raised.value)
+    # the argument of run_study that asked for it (fomc run names its option: --resume)
+    assert raised.value.field == "resume" and "written by fomc 0.0.1" in str(raised.value)
     _edit_manifest(store, lambda m: m.pop("fomc_store"))  # a manifest from before the marker
     with pytest.raises(FomcInputError) as raised:
         run_study(study_from_mapping(SMALL), store)

@@ -153,10 +153,11 @@ def test_resuming_a_changed_study_is_refused(tmp_path):
     changed = study_from_mapping(tiny(**{"study.trajectories": 3, "sweep": None}))
     with pytest.raises(FomcInputError) as raised:
         run_study(changed, tmp_path, resume=True)
-    assert raised.value.field == "--resume" and "the study changed" in str(raised.value)
+    # named by run_study's argument (fomc run names its options: test_cli_names_the_options)
+    assert raised.value.field == "resume" and "the study changed" in str(raised.value)
     with pytest.raises(FomcInputError) as raised:
-        run_study(changed, tmp_path)  # without --resume: refused too, naming the folder
-    assert raised.value.field == "--out"
+        run_study(changed, tmp_path)  # without resume: refused too, naming the folder
+    assert raised.value.field == "out"
     # the same study again continues the run (nothing to compute) and --force starts over
     again = run_study(
         study_from_mapping(tiny(**{"study.trajectories": 2, "sweep": None})), tmp_path
@@ -438,4 +439,4 @@ def test_a_replayed_trajectory_has_the_metrics_of_its_row(reference_table, tmp_p
             assert row[name] == pytest.approx(metrics[name], rel=1e-9, abs=1e-9), name
     with pytest.raises(FomcInputError) as raised:
         replay_config(store, cell=1, trajectory=10, controller="linear")
-    assert raised.value.field == "--trajectory"
+    assert raised.value.field == "trajectory"  # the argument (fomc simulate says --trajectory)

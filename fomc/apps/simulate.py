@@ -4,8 +4,12 @@ config (SimulationConfig) -> target UPO (fomc.orbits) -> one engine run per cont
 (fomc.model.loop.run_loop) -> metrics (fomc.metrics.from_series) -> SimulationResult -> files:
 timeseries.parquet, metrics.json and the figures (states, control and S, k_hat, errors), in a
 folder of fomc simulate's own (marked by fomc-output.json: :mod:`fomc.io.output_folder`).
+
+What it is doing (the orbit search, each controller's run) is logged to ``fomc.apps.simulate``
+(INFO), and given to ``progress`` too where it is given.
 """
 
+import logging
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -38,6 +42,8 @@ OUTPUT_FILES = (
     "timeseries.parquet", "metrics.json", "states.png", "control_and_surface.png", "k_hat.png",
     "tracking_errors.png", "errors_log.png",
 )  # fmt: skip
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -242,7 +248,12 @@ def simulate(
     constants, theta, nominal, x0 = setup.constants, setup.theta, setup.nominal_theta, setup.x0
     disturbance, controllers = setup.disturbance, setup.controllers
     dt, delay_steps = setup.dt, setup.delay_steps
-    say = progress or (lambda message: None)
+
+    def say(message: str) -> None:
+        _log.info(message)
+        if progress is not None:
+            progress(message)
+
     say(f"searching period-{period:.4g} orbits of {plant.name} (harmonic balance)...")
     orbits = find_orbits(
         plant,

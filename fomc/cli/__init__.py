@@ -80,6 +80,16 @@ def _main(argv: Sequence[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    from fomc.cli.messages import shown_on_stderr
+
+    # the library logs its messages and progress (the fomc logger): shown on stderr, as they
+    # were printed; regress prints its comparison alone (its study runs unseen, as it always did)
+    quiet = getattr(args, "quiet", False) or args.command == "regress"
+    with shown_on_stderr(quiet=quiet):
+        return _command(args)
+
+
+def _command(args: argparse.Namespace) -> int:
     from fomc.cli import apps, chaos, simulate, study
 
     # the kernel commands check every argument and claim their output folder first (no Taichi,

@@ -77,9 +77,14 @@ def named_as_options(options: Mapping[str, str]) -> Iterator[None]:
     """Re-raise a library's FomcInputError under the option that set the field: ``{"t_end":
     "--t-end", "constants": "--set constants"}`` turns ``t_end`` into ``--t-end`` and
     ``constants.omega`` into ``--set constants.omega`` (a field named exactly wins over its
-    head). Errors of other fields (a path of a store) pass unchanged."""
+    head). Errors of other fields, and every error about a file or folder (a
+    :class:`~fomc.io.files.StoreError`, whose field is its path), pass unchanged."""
+    from fomc.io.files import StoreError
+
     try:
         yield
+    except StoreError:
+        raise
     except FomcInputError as error:
         head, dot, rest = error.field.partition(".")
         if error.field in options:

@@ -2,7 +2,6 @@
 
 import argparse
 import math
-import sys
 from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
@@ -236,7 +235,7 @@ def prepare_simulate(args: argparse.Namespace) -> Callable[[], int]:
 def _simulate_and_write(config, out: Path, *, plot: bool) -> int:
     from fomc.apps.simulate import simulate
 
-    result = simulate(config, progress=lambda m: print(m, file=sys.stderr))
+    result = simulate(config)  # its messages are logged: fomc.cli.messages shows them
     print(result.summary())
     for path in result.write(out, plot=plot):
         print(f"wrote {path}")
@@ -254,9 +253,10 @@ def _prepare_replay(args: argparse.Namespace) -> Callable[[], int]:
             raise FomcInputError(option, value, "an integer >= 0")
     if args.set:
         raise FomcInputError("--set", args.set, "nothing with --from: the store's study decides")
-    setup = replay_config(
-        args.from_store, cell=args.cell, trajectory=args.trajectory, controller=args.controller
-    )
+    with named_as_options(REPLAY_OPTIONS):
+        setup = replay_config(
+            args.from_store, cell=args.cell, trajectory=args.trajectory, controller=args.controller
+        )
     config = SimulationConfig.from_setup(setup, save_every=1)  # the study row's run, every step
     check_config(config)
     out = _out(args, Path(args.from_store) / "replay" / (
@@ -269,6 +269,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     return prepare_simulate(args)()
 
 
+#: Arguments of :func:`fomc.study.replay.replay_config` -> options of fomc simulate --from.
+REPLAY_OPTIONS = {"cell": "--cell", "trajectory": "--trajectory", "controller": "--controller"}
 #: Library field -> option of fomc upo (dt: the orbit search's step follows from --period).
 UPO_OPTIONS = {"alpha": "--alpha", "period": "--period", "dt": "--period",
                "harmonics": "--harmonics", "orbit_rule": "--rule",

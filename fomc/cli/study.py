@@ -10,9 +10,15 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from fomc.cli.checks import named_as_options
 from fomc.errors import FomcInputError
 
 RUNS = Path("runs")  # where commands write by default (gitignored): never the committed reports
+#: Arguments of :func:`fomc.study.run.run_study` (named in its errors) -> fomc run's options.
+RUN_OPTIONS = {"resume": "--resume", "out": "--out"}
+#: Arguments of :class:`fomc.study.dask_cluster.Cluster` (named in its errors) -> the options.
+CLUSTER_OPTIONS = {"scheduler": "--scheduler", "workers": "--workers",
+                   "cluster": "--scheduler/--workers"}  # fmt: skip
 
 
 def configure(commands) -> None:
@@ -155,6 +161,8 @@ def _run(args: argparse.Namespace, study, out: Path) -> int:
     from fomc.study.run import run_study
     from fomc.study.store import exclusive
 
+    # the library's messages and progress lines are logged (fomc.cli.messages shows them on
+    # stderr); the command's own lines are printed here
     say = (lambda message: None) if args.quiet else (lambda m: print(m, file=sys.stderr))
     say(_describe(study))
     command = " ".join(["fomc", *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
@@ -165,14 +173,16 @@ def _run(args: argparse.Namespace, study, out: Path) -> int:
         if args.scheduler is not None or args.workers is not None:
             from fomc.study.dask_cluster import Cluster
 
-            cluster = (Cluster.connect(args.scheduler) if args.scheduler
-                       else Cluster.local(args.workers))  # fmt: skip
+            with named_as_options(CLUSTER_OPTIONS):
+                cluster = (Cluster.connect(args.scheduler) if args.scheduler
+                           else Cluster.local(args.workers))  # fmt: skip
         try:
-            summary = run_study(
-                study, out, resume=args.resume, force=args.force,
-                progress=None if args.quiet else Progress(), say=say, command=command,
-                cluster=cluster, use_cache=not args.no_cache,
-            )  # fmt: skip
+            with named_as_options(RUN_OPTIONS):
+                summary = run_study(
+                    study, out, resume=args.resume, force=args.force,
+                    progress=None if args.quiet else Progress(), command=command,
+                    cluster=cluster, use_cache=not args.no_cache,
+                )  # fmt: skip
         finally:
             if cluster is not None:
                 cluster.close()

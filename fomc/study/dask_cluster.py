@@ -46,7 +46,7 @@ def _import_distributed():
         import distributed
     except ImportError:
         raise FomcInputError(
-            "--scheduler/--workers", "Dask is not installed",
+            "cluster", "Dask is not installed",
             "pip install 'fomc[dask]' (the extra with dask.distributed)",
         ) from None  # fmt: skip
     return distributed
@@ -73,7 +73,7 @@ class Cluster:
             get_address_host_port(address)
         except ValueError as error:  # no port, an unknown scheme: Dask says which
             raise FomcInputError(
-                "--scheduler", address, f"{allowed} (not an address: {error})"
+                "scheduler", address, f"{allowed} (not an address: {error})"
             ) from None
         started = time.monotonic()
         try:
@@ -82,7 +82,7 @@ class Cluster:
             waited = time.monotonic() - started
             why = (f"no answer within {timeout:g} s" if waited >= 0.9 * timeout
                    else f"could not connect after {waited:.1f} s")  # fmt: skip
-            raise FomcInputError("--scheduler", address, f"{allowed} ({why}: {error})") from None
+            raise FomcInputError("scheduler", address, f"{allowed} ({why}: {error})") from None
         return cls(client, address)
 
     @classmethod
@@ -91,7 +91,7 @@ class Cluster:
         out between their Taichi runtimes."""
         distributed = _import_distributed()
         if workers < 1:
-            raise FomcInputError("--workers", workers, "an integer >= 1")
+            raise FomcInputError("workers", workers, "an integer >= 1")
         taichi_threads = threads_per_worker_taichi or max(1, (os.cpu_count() or 1) // workers)
         cluster = distributed.LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,

@@ -1,15 +1,26 @@
-"""Progress of a study on stderr: a bar with trajectories per second and ETA on a terminal, one
-plain line per chunk elsewhere (CI logs, pipes)."""
+"""Progress of a study: one plain line per chunk to the ``fomc.study.progress`` logger (INFO;
+the command line shows it on stderr: CI logs, pipes), or, asked for on a terminal, a bar with
+trajectories per second and ETA drawn on it."""
 
+import logging
 import sys
 import time
 from typing import TextIO
 
+_log = logging.getLogger(__name__)
+
 
 class Progress:
-    def __init__(self, stream: TextIO | None = None, width: int = 30) -> None:
+    """``start``, ``advance`` and ``finish`` of :func:`fomc.study.run.run_study`'s protocol.
+
+    ``bar``: draw a bar on ``stream`` (default stderr) instead of logging a line per chunk;
+    None draws it where ``stream`` is a terminal. Other lines (a resumed run's start) are
+    logged either way."""
+
+    def __init__(self, stream: TextIO | None = None, width: int = 30,
+                 bar: bool | None = None) -> None:  # fmt: skip
         self.stream = stream or sys.stderr
-        self.terminal = self.stream.isatty()
+        self.terminal = _is_terminal(self.stream) if bar is None else bar
         self.width = width
         self.total = self.done = self.already = 0
         self.started = time.perf_counter()
@@ -42,4 +53,11 @@ class Progress:
             self.stream.flush()
 
     def _write(self, line: str) -> None:
-        print(line, file=self.stream, flush=True)
+        _log.info(line)
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # a closed or stream-like object
+        return False

@@ -20,7 +20,8 @@ from fomc.study.store import MANIFEST, StoreError, read_manifest
 def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -> LoopSetup:
     """The setup of one trajectory and controller of the store at ``store``, as the study ran
     it (a missing or corrupted manifest is a one-line StoreError); ``fomc simulate --from`` runs
-    it (:func:`fomc.apps.simulate.simulate` takes it as it is)."""
+    it (:func:`fomc.apps.simulate.simulate` takes it as it is). A cell, trajectory or
+    controller the store does not hold is an error naming the argument (``cell``, ...)."""
     from fomc.model.plants import get_plant
 
     manifest = read_manifest(store)
@@ -29,12 +30,12 @@ def replay_config(store: Path, *, cell: int, trajectory: int, controller: str) -
                          "a store written by fomc run")  # fmt: skip
     study = study_from_mapping(manifest["source"])
     if not 0 <= cell < len(study.cells):
-        raise FomcInputError("--cell", cell, f"0 .. {len(study.cells) - 1}")
+        raise FomcInputError("cell", cell, f"0 .. {len(study.cells) - 1}")
     if not 0 <= trajectory < study.trajectories:
-        raise FomcInputError("--trajectory", trajectory, f"0 .. {study.trajectories - 1}")
+        raise FomcInputError("trajectory", trajectory, f"0 .. {study.trajectories - 1}")
     chosen = study.cells[cell]
     if controller not in chosen.controllers:
-        raise FomcInputError("--controller", controller, ", ".join(chosen.controllers))
+        raise FomcInputError("controller", controller, ", ".join(chosen.controllers))
     scenario = sample(study.seed, chosen, [trajectory])
     plant = get_plant(chosen.system)
     return resolve_setup(

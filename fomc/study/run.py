@@ -29,10 +29,17 @@ whole table of the same study is reused as it is.
 Everything that can fail before the first result (the folder checks, each cell's orbit search
 and memory) is done before anything is written, so a refused or failed start leaves no half
 store.
+
+Messages (the orbit search of each cell, what a resumed run reuses) go to the ``fomc.study.run``
+logger at INFO, the progress of the chunks to ``fomc.study.progress``
+(:class:`fomc.study.progress.Progress`): nothing is printed unless logging is configured (the
+command line shows both on stderr).
 """
 
 from __future__ import annotations
 
+import logging
+import math
 import os
 import platform
 import time
@@ -55,6 +62,8 @@ from fomc.study.store import MANIFEST, SAMPLES, TABLE
 __all__ = ["MANIFEST", "SAMPLES", "TABLE", "Chunk", "RunSummary", "plan", "run_chunk",
            "run_study"]  # fmt: skip
 
+_log = logging.getLogger(__name__)
+
 
 @dataclass(frozen=True)
 class Chunk:
@@ -69,6 +78,9 @@ class Chunk:
 
 @dataclass
 class RunSummary:
+    """What :func:`run_study` did: the store, the table's rows, the chunks computed and reused,
+    the wall-clock seconds, the kernels' seconds and the trajectory-steps they ran."""
+
     out: Path
     rows: int
     chunks_run: int
@@ -120,10 +132,10 @@ def _prepare_cell(cell: Cell, say: Callable[[str], None], use_cache: bool = True
                 f"{cell.period:.6g} s found none in cell {cell.index}"
                 + (f" ({where})" if where else "") + " (see fomc upo)",
             )  # fmt: skip
-    orbit = {"found": len(search.orbits), "target_index": search.target_index}
+    orbit = {"found": len(search.orbits)}  # and the target's index and shape, where there is one
     if target is not None:
-        orbit.update(harmonics=target.harmonics, residual=target.residual,
-                     amplitude=target.amplitude())  # fmt: skip
+        orbit.update(target_index=search.target_index, harmonics=target.harmonics,
+                     residual=target.residual, amplitude=target.amplitude())  # fmt: skip
     return cell_context(cell, target, orbit)
 
 
@@ -226,12 +238,34 @@ def _own_orbits(cell: Cell, plant, nominal, thetas: np.ndarray) -> list:
 
 
 def _memory_description(memory, cell: Cell) -> dict:
-    """What the engine's memory is for this cell: for compressed, L, K and the weight error."""
+    """What the engine's memory is for this cell: for compressed, L, K and the weight error (a
+    quantity that does not apply, the trapezoid step of alpha = 1's exact kernel, left out)."""
     from fomc.engine import memory_strategy
 
     strategy = memory_strategy(memory)
     strategy.prepare(cell.alpha, step_count(cell.t_end, cell.dt), 1, 1)
-    return strategy.describe()
+    return {key: value for key, value in strategy.describe().items() if value is not None}
+
+
+def _controllers_as_run(prepared: _CellContext) -> dict:
+    """Each controller's settings in this cell as the run uses them: the resolved settings,
+    with the linear controller's automatic gains ("auto" until the target orbit is known)
+    replaced by the gains its rule gave on this cell's orbit (``gains_setting`` keeps "auto"),
+    and the design's Matignon margin where the controller has a design."""
+    cell = prepared.cell
+    settings = cell.resolved()["controllers"]
+    for name, controller in cell.controllers.items():
+        design = getattr(controller, "design", None)
+        if design is None or prepared.reference is None:
+            continue
+        gains, margin = design(prepared.plant, prepared.context)
+        entry = settings[name]
+        if entry.get("gains") == "auto":
+            entry["gains"] = [float(g) for g in gains]
+            entry["gains_setting"] = "auto"
+        if margin is not None and math.isfinite(margin):
+            entry["matignon_margin_rad"] = float(margin)
+    return settings
 
 
 def _versions() -> dict:
@@ -256,7 +290,9 @@ def _now() -> str:
 
 
 def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> None:
-    """Refuse to continue a store of another format, fomc version or study (one line each)."""
+    """Refuse to continue a store of another format, fomc version or study (one line each),
+    naming ``field``: the argument of :func:`run_study` that asked for it, ``resume`` or ``out``
+    (the command line names its options: ``--resume``, ``--out``)."""
     import fomc
 
     written = store.store_format(previous)
@@ -318,7 +354,7 @@ def run_study(
     resume: bool = False,
     force: bool = False,
     progress=None,
-    say: Callable[[str], None] = lambda message: None,
+    say: Callable[[str], None] | None = None,
     command: str = "",
     cluster=None,
     use_cache: bool = True,
@@ -328,13 +364,27 @@ def run_study(
     ``cluster``: None (in this process), or a :class:`fomc.study.dask_cluster.Cluster` whose
     workers compute the chunks; this process writes them, so the store is the same.
     ``use_cache``: False recomputes every cell's orbit search instead of reading the cache.
+    ``progress``: an object with ``start(total_trajectories, already)``, ``advance(n)`` and
+    ``finish()`` (:class:`fomc.study.progress.Progress`); None logs a line per chunk to the
+    ``fomc.study.progress`` logger. Messages go to the ``fomc.study.run`` logger (INFO), and to
+    ``say`` as well when it is given.
 
     The store is locked (:func:`fomc.study.store.exclusive`) for the whole run: a second run into
     the same folder at the same time is refused with one line."""
     out = Path(out)
     store.open_for_writing(out)  # a path fomc may not write is refused before a folder is made
+    if progress is None:
+        from fomc.study.progress import Progress
+
+        progress = Progress(bar=False)  # a line per chunk, to the logger
+
+    def told(message: str) -> None:
+        _log.info(message)
+        if say is not None:
+            say(message)
+
     with store.exclusive(out):
-        return _run_locked(study, out, resume=resume, force=force, progress=progress, say=say,
+        return _run_locked(study, out, resume=resume, force=force, progress=progress, say=told,
                            command=command, cluster=cluster, use_cache=use_cache)  # fmt: skip
 
 
@@ -350,7 +400,7 @@ def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress,
     previous = store.open_for_writing(out)
     continuing = previous is not None and not force
     if continuing:
-        _check_resumable(previous, study, out, "--resume" if resume else "--out")
+        _check_resumable(previous, study, out, "resume" if resume else "out")
     elif resume and previous is None:
         say(f"nothing to resume in {out}: starting")
     runtime = ensure_runtime()
@@ -366,7 +416,7 @@ def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress,
                 "control_on": cell.control_on, "steps": step_count(cell.t_end, cell.dt),
                 "orbit": prepared[cell.index].orbit,
                 "memory": _memory_description(study.memory, cell),
-                "controllers": cell.resolved()["controllers"],
+                "controllers": _controllers_as_run(prepared[cell.index]),
             }
         )  # fmt: skip
     manifest = {
@@ -380,6 +430,7 @@ def _run_locked(study: Study, out: Path, *, resume: bool, force: bool, progress,
         "trajectories_per_cell": study.trajectories,
         "controllers": list(study.cells[0].controllers),
         "memory": study.memory,
+        "sweep": [list(paths) for paths in study.sweep],  # each axis: the paths varying together
         "versions": _versions(),
         "arch": runtime.arch,
         "executor": "in-process" if cluster is None else cluster.describe(),

@@ -8,10 +8,17 @@ that ``import fomc`` stays cheap and starts no Taichi):
   :func:`controller_names`, :class:`Disturbance`, :func:`run_loop`;
 - orbits: :func:`find_orbits`;
 - one scenario: :func:`simulate`, :class:`SimulationConfig`;
-- studies: :func:`load_study`, :func:`study_from_mapping`, :func:`run_study`;
+- studies: :func:`load_study`, :class:`Study` (``Study.from_dict``, ``study.with_values``),
+  :func:`run` -> :class:`Results` (``.table``, ``.summary``, ``.report(path)``),
+  :func:`load_results`; :func:`study_from_mapping` and :func:`run_study` (the store's runner
+  underneath);
 - errors: :class:`FomcInputError` (every user error names its field and the allowed range).
+
+fomc prints nothing: its messages and progress go to the ``fomc`` logger (INFO), silent until
+logging is configured (``logging.basicConfig(level=logging.INFO)``).
 """
 
+import logging as _logging
 import os as _os
 from importlib import import_module as _import_module
 
@@ -19,6 +26,9 @@ from importlib import import_module as _import_module
 _os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
 
 __version__ = "0.1.0"
+
+# a library's logger: nothing shown, not even by logging's last resort, until the user says so
+_logging.getLogger(__name__).addHandler(_logging.NullHandler())
 
 #: Public name -> the module that defines it.
 _WHERE = {
@@ -35,7 +45,11 @@ _WHERE = {
     "simulate": "fomc.apps.simulate",
     "SimulationConfig": "fomc.apps.simulate",
     "load_study": "fomc.study.config",
+    "Study": "fomc.study.config",
     "study_from_mapping": "fomc.study.config",
+    "run": "fomc.api",
+    "Results": "fomc.api",
+    "load_results": "fomc.api",
     "run_study": "fomc.study.run",
     "FomcInputError": "fomc.errors",
 }

@@ -83,30 +83,11 @@ def run_regress(args: argparse.Namespace) -> int:
 
 
 def _build_report(store: Path, **options) -> list[Path]:
-    """The report of the finished study in ``store``, its files listed in the manifest (so that
-    ``--force`` may delete them). The manifest and the table are checked first: a missing or
-    corrupted one is a one-line error, not a traceback from deep in the report. Only files the
-    build created or changed are listed: a figure of the user's that it merely found is not."""
-    from fomc.study.store import exclusive, read_manifest, read_table
+    """The report of the finished study in ``store`` (:func:`fomc.api.write_report`: the
+    manifest and the table checked first, the files written listed in the manifest)."""
+    from fomc.api import write_report
 
-    read_manifest(store)
-    with exclusive(store):  # no run (or other report) writes the store meanwhile
-        read_table(store)
-        return _build_report_locked(store, **options)
-
-
-def _build_report_locked(store: Path, **options) -> list[Path]:
-    from fomc.report.render import build
-    from fomc.study.store import record_report
-
-    def state(path: Path):
-        info = path.stat()
-        return info.st_ino, info.st_mtime_ns, info.st_size
-
-    before = {path: state(path) for path in Path(store).rglob("*") if path.is_file()}
-    written = build(store, **options)
-    record_report(store, [p for p in written if p.is_file() and before.get(p) != state(p)])
-    return written
+    return write_report(store, **options)
 
 
 def run_report(args: argparse.Namespace) -> int:

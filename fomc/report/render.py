@@ -592,9 +592,17 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
         blocks.append(_Block("table", table=_paired_table(
             paired[paired["cell"].isin(shown)], axes, summary)))
 
-    for axis in axes:
+    for axis, together in _robustness_axes(axes, manifest, table):
         curves = aggregate.robustness(table, axis, seed)
-        blocks.append(_Block("h2", f"Robustness against {figures.axis_label(axis)}"))
+        blocks.append(_Block("h2", f"Robustness against {figures.axis_label(axis)}" + "".join(
+            f" with {figures.axis_label(other)}" for other in together)))  # fmt: skip
+        if together:
+            pairs = table.drop_duplicates("cell")[[axis, *together]].drop_duplicates()
+            blocks.append(_Block("p", f"{figures.axis_words(axis)} and "
+                                      f"{', '.join(figures.axis_words(o) for o in together)} vary "
+                                      "together (a zipped sweep axis): " + "; ".join(
+                                          ", ".join(f"{c} = {_value(v)}" for c, v in row.items())
+                                          for row in pairs.to_dict("records")) + "."))  # fmt: skip
         words = []
         for controller in controllers:
             part = curves[curves["controller"] == controller]
@@ -665,6 +673,24 @@ def build(store: Path, k_worst: int = 5) -> list[Path]:
     written += [block.path for block in blocks if block.kind == "figure"]
     _remove_stale_figures(figures_dir, written, manifest)
     return written
+
+
+def _robustness_axes(axes: list[str], manifest: dict, table: pd.DataFrame):
+    """(axis, the axes zipped with it) for each robustness section: one per sweep axis, a zipped
+    group (the manifest's ``sweep``) drawn once against its first setting, where that setting's
+    values tell the group's positions apart (else each of its settings on its own)."""
+    groups = manifest.get("sweep") if isinstance(manifest.get("sweep"), list) else []
+    zipped = {}
+    for group in groups:
+        paths = [p for p in group if isinstance(p, str) and p in axes] if isinstance(
+            group, list) else []  # fmt: skip
+        if len(paths) < 2:
+            continue
+        positions = table.drop_duplicates("cell")[paths].drop_duplicates()
+        if positions[paths[0]].nunique() == len(positions):
+            zipped[paths[0]] = paths[1:]
+    companions = {p for rest in zipped.values() for p in rest}
+    return [(axis, zipped.get(axis, [])) for axis in axes if axis not in companions]
 
 
 def _markdown_table(frame: pd.DataFrame) -> str:

@@ -287,6 +287,31 @@ class Uncertainty:
                 return quantity
         raise KeyError(name)
 
+    # the compact form's view (what earlier code read): tone 1's laws, the bias, x0's laws
+    @property
+    def amplitude(self) -> Distribution:
+        return self.law("disturbance1_amplitude")
+
+    @property
+    def frequency(self) -> Distribution:
+        return self.law("disturbance1_frequency")
+
+    @property
+    def phase(self) -> Distribution:
+        return self.law("disturbance1_phase")
+
+    @property
+    def bias(self) -> Distribution:
+        return self.law("disturbance_bias")
+
+    @property
+    def components(self) -> int:
+        return self.tones
+
+    @property
+    def initial_state(self) -> tuple[Distribution, ...]:
+        return tuple(law for q, law in self.quantities if q.target[0] == "x0")
+
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(quantity.name for quantity, _ in self.quantities)

@@ -132,11 +132,6 @@ def prepare_run(args: argparse.Namespace) -> Callable[[], int]:
     return lambda: _run(args, study, out)
 
 
-def run_run(args: argparse.Namespace) -> int:
-    """``fomc run`` from parsed arguments (the engine already started)."""
-    return prepare_run(args)()
-
-
 def _run(args: argparse.Namespace, study, out: Path) -> int:
     from fomc.study.progress import Progress
     from fomc.study.run import run_study

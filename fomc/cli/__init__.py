@@ -1,6 +1,7 @@
 """The ``fomc`` command line: its entry point. Each command's options, checks and run are in its
 own module (:mod:`fomc.cli.apps`: example, bench; :mod:`fomc.cli.simulate`: simulate, upo;
-:mod:`fomc.cli.chaos`; :mod:`fomc.cli.study`: validate, run, report, regress), which wire files
+:mod:`fomc.cli.chaos`; :mod:`fomc.cli.study`: validate, run, report, regress;
+:mod:`fomc.cli.schema`: schema, new), which wire files
 and options to the library, nothing more."""
 
 from __future__ import annotations
@@ -16,12 +17,12 @@ from fomc.errors import FomcInputError
 #: Commands that run kernels: they take ``--arch``, and Taichi is started on it once the command's
 #: arguments are checked (by :func:`main`, between a command's prepare and its run; by regress
 #: itself, once its study and golden file are: it always runs the study). validate and report
-#: run no kernel: they take no ``--arch`` and never start Taichi.
+#: run no kernel, nor do schema and new: they take no ``--arch`` and never start Taichi.
 KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos"})
 
 
 def _parser() -> argparse.ArgumentParser:
-    from fomc.cli import apps, chaos, simulate, study
+    from fomc.cli import apps, chaos, schema, simulate, study
 
     parser = Parser(
         prog="fomc",
@@ -36,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     simulate.configure(commands)
     chaos.configure_parser(commands)
     study.configure(commands)
+    schema.configure(commands)
     for name, command in commands.choices.items():
         if name in KERNEL_COMMANDS:
             command.add_argument(
@@ -66,6 +68,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         for line in str(error).splitlines():
             print(f"fomc: error: {line}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (fomc schema | head): nothing more to say
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as error:  # the file system said no: the user's to fix, not a bug of fomc's
         print(f"fomc: error: {_os_error_line(error)}", file=sys.stderr)
         return 2
@@ -90,7 +97,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from fomc.cli import apps, chaos, simulate, study
+    from fomc.cli import apps, chaos, schema, simulate, study
 
     # the kernel commands check every argument and claim their output folder first (no Taichi,
     # nothing written), then start the engine and run
@@ -113,6 +120,8 @@ def _command(args: argparse.Namespace) -> int:
         "validate": study.run_validate,
         "report": study.run_report,
         "regress": study.run_regress,
+        "schema": schema.run_schema,
+        "new": schema.run_new,
     }
     return handlers[args.command](args)
 

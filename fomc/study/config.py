@@ -44,6 +44,7 @@ from typing import Any
 
 from fomc.errors import FomcInputError, shown
 from fomc.grid import step_count
+from fomc.study import schema
 from fomc.study import uncertainty as _laws
 from fomc.study.uncertainty import (  # noqa: F401  (also read as config.NAME)
     DESIGNS,
@@ -68,9 +69,9 @@ from fomc.validate import (  # noqa: F401  (the shared bounds, also read as conf
 
 #: The layout version of :meth:`Study.resolved` (for manifests): raise it when a key changes.
 RESOLVED_FORMAT = 2
-TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", "engine", "sweep")
+TOP_LEVEL = schema.keys("")
 #: Tables that apply to the whole study: a sweep cannot vary them per cell.
-STUDY_WIDE = ("study", "engine", "sweep")
+STUDY_WIDE = schema.STUDY_WIDE
 #: The most cells a sweep may have: each cell is validated (and later searched for orbits) on
 #: its own; 1000 cells validate in well under a second.
 MAX_CELLS = 1000
@@ -83,9 +84,9 @@ MAX_DEPTH = 8
 #: Values (table entries and list items, all levels) a study may hold.
 MAX_VALUES = 20_000
 #: Longest study name (it names the results folder) and description.
-MAX_NAME = 100
-MAX_DESCRIPTION = 10_000
-MAX_CONTROLLERS = 16
+MAX_NAME = schema.MAX_NAME
+MAX_DESCRIPTION = schema.MAX_DESCRIPTION
+MAX_CONTROLLERS = schema.MAX_CONTROLLERS
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
 _SCALAR = (str, int, float, bool)
 
@@ -487,6 +488,19 @@ def _time(check: _Checker, value: Any, path: str, period: float, low: float = 0.
     return seconds
 
 
+def _field(check: _Checker, table: dict, path: str) -> Any:
+    """The value of the schema's field ``path`` (:mod:`fomc.study.schema`) in ``table``, its
+    default where the file leaves it out, checked against the field's fixed range or choices."""
+    spec = schema.field(path)
+    value = table.get(spec.key, spec.default)
+    if spec.kind == "integer":
+        return check.integer(value, path, spec.low, spec.high, spec.default)
+    if spec.kind == "number":
+        return check.number(value, path, low=spec.low, high=spec.high, low_open=spec.low_open,
+                            default=spec.default)  # fmt: skip
+    return check.text(value, path, spec.choices)
+
+
 def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) -> Cell | None:
     """One cell's values, resolved by the pieces of :func:`fomc.model.setup.resolve_setup` (the
     scenario's period, the default step and switch-on, the adjusted step, the step counts, the
@@ -499,10 +513,8 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
 
     if "plant" not in data:  # said once, for the whole file
         return None
-    plant_spec = check.table(
-        data.get("plant", {}), "plant", ("system", "scenario", "alpha", "constants", "period",
-                                         "harmonics", "orbit_rule"), required=("system",),
-    )  # fmt: skip
+    plant_spec = check.table(data.get("plant", {}), "plant", schema.keys("plant"),
+                             required=("system",))
     system = check.text(plant_spec.get("system"), "plant.system", plant_names())
     if check.failed("plant.system") or check.failed("plant"):
         return None
@@ -561,17 +573,15 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
                 f"k forcing periods 2 pi / {plant.forcing_constant} = {forcing_period:.6g} s "
                 f"with k = 1 .. {MAX_FORCING_PERIODS} (a forced system's periodic orbits)",
             )  # fmt: skip
-    harmonics = check.integer(plant_spec.get("harmonics", loop_setup.DEFAULT_HARMONICS),
-                              "plant.harmonics", 4, 64, loop_setup.DEFAULT_HARMONICS)  # fmt: skip
+    harmonics = _field(check, plant_spec, "plant.harmonics")
     orbit_rule = plant_spec.get("orbit_rule", loop_setup.DEFAULT_ORBIT_RULE)
     try:
         parse_orbit_rule(orbit_rule, "plant.orbit_rule")
     except FomcInputError as error:
         check.errors.append(error)
 
-    time_spec = check.table(
-        data.get("time", {}), "time", ("dt", "t_end", "control_on"), required=("t_end",)
-    )
+    time_spec = check.table(data.get("time", {}), "time", schema.keys("time"),
+                            required=("t_end",))
     dt_requested = check.number(
         time_spec.get("dt", loop_setup.default_dt(plant)), "time.dt",
         low=period / MAX_STEPS_PER_PERIOD, high=period,
@@ -608,23 +618,19 @@ def _resolve_cell(check: _Checker, data: dict, index: int, coordinates: dict) ->
         specs = {}
     for name, spec in specs.items():
         path = f"controllers.{name}"
-        if not (isinstance(name, str) and len(name) <= 64 and _NAME.fullmatch(name)):
-            check.fail(path, name, "a name of letters, digits, '_', '-', '.' (at most 64)")
+        if not (isinstance(name, str) and len(name) <= schema.MAX_CONTROLLER_NAME
+                and _NAME.fullmatch(name)):
+            check.fail(path, name, "a name of letters, digits, '_', '-', '.' (at most "
+                       f"{schema.MAX_CONTROLLER_NAME})")
             continue
         settings = _controller(check, spec, path, plant, alpha, control_on)
         if settings is not None:  # every default filled in (the plant's paper values)
             controllers[name] = loop_setup.filled_controller(settings, plant, period)
 
-    metric_spec = check.table(
-        data.get("metrics", {}), "metrics", ("tolerance", "steady_window", "reference")
-    )
-    reference = check.text(metric_spec.get("reference", "nominal"), "metrics.reference",
-                           ("nominal", "own"))  # fmt: skip
-    tolerance = check.number(
-        metric_spec.get("tolerance", loop_setup.DEFAULT_TOLERANCE), "metrics.tolerance", low=0.0,
-        low_open=True, high=MAX_STATE, default=loop_setup.DEFAULT_TOLERANCE,
-    )  # fmt: skip
-    steady_given = metric_spec.get("steady_window", f"{loop_setup.DEFAULT_STEADY_PERIODS}T")
+    metric_spec = check.table(data.get("metrics", {}), "metrics", schema.keys("metrics"))
+    reference = _field(check, metric_spec, "metrics.reference")
+    tolerance = _field(check, metric_spec, "metrics.tolerance")
+    steady_given = metric_spec.get("steady_window", schema.field("metrics.steady_window").default)
     steady = _time(check, steady_given, "metrics.steady_window", period, low=dt)
     steady_steps = max(1, round(steady / dt))
     if times_fit and not check.failed("metrics.steady_window"):
@@ -801,28 +807,22 @@ def study_from_mapping(data: Any) -> Study:
         raise StudyErrors(shape)
     check = _Checker()
     data = check.table(data, "", TOP_LEVEL, required=("study", "plant", "controllers"))
-    head = check.table(
-        data.get("study", {}), "study", ("name", "seed", "trajectories", "description")
-    )  # fmt: skip
-    name = head.get("name", "study")
+    head = check.table(data.get("study", {}), "study", schema.keys("study"))
+    name = head.get("name", schema.field("study.name").default)
     if not (isinstance(name, str) and len(name) <= MAX_NAME and _NAME.fullmatch(name)):
         check.fail(
             "study.name", name,
             f"letters, digits, '_', '-' and '.', not starting with '.' or '-', at most "
             f"{MAX_NAME} characters (it names the folder)",
         )  # fmt: skip
-    description = head.get("description", "")
+    description = head.get("description", schema.field("study.description").default)
     if not (isinstance(description, str) and len(description) <= MAX_DESCRIPTION):
         check.fail("study.description", description, f"text of at most {MAX_DESCRIPTION} chars")
         description = ""
-    seed = check.integer(head.get("seed", 0), "study.seed", 0, 2**63 - 1, 0)
-    trajectories = check.integer(
-        head.get("trajectories", 100), "study.trajectories", 1, MAX_TRAJECTORIES, 1
-    )
-    engine = check.table(
-        data.get("engine", {}), "engine", ("memory", "chunk", "samples", "sample_every", "keep")
-    )
-    memory = engine.get("memory", {"kind": "compressed", "tolerance": 1e-10})
+    seed = _field(check, head, "study.seed")
+    trajectories = _field(check, head, "study.trajectories")
+    engine = check.table(data.get("engine", {}), "engine", schema.keys("engine"))
+    memory = engine.get("memory", dict(schema.DEFAULT_MEMORY))
     try:
         from fomc.engine.memory import memory_strategy
 
@@ -831,14 +831,12 @@ def study_from_mapping(data: Any) -> Study:
         check.errors.append(FomcInputError(f"engine.{error.field}", error.given, error.allowed))
     except (TypeError, ValueError):
         check.fail("engine.memory", memory, '"full" or { kind = "compressed", tolerance = 1e-10 }')
-    chunk = check.integer(engine.get("chunk", 1024), "engine.chunk", 1, 1_000_000, 1024)
-    samples = check.integer(engine.get("samples", 3), "engine.samples", 0, 100, 3)
-    sample_every = check.integer(
-        engine.get("sample_every", 10), "engine.sample_every", 1, 10_000, 10
-    )
+    chunk = _field(check, engine, "engine.chunk")
+    samples = _field(check, engine, "engine.samples")
+    sample_every = _field(check, engine, "engine.sample_every")
     keep = engine.get("keep", [])
-    if not isinstance(keep, list) or len(keep) > 1000:
-        check.fail("engine.keep", keep, "a list of at most 1000 trajectory indices")
+    if not isinstance(keep, list) or len(keep) > schema.MAX_KEEP:
+        check.fail("engine.keep", keep, f"a list of at most {schema.MAX_KEEP} trajectory indices")
         keep = []
     last = None if check.failed("study.trajectories") else trajectories - 1  # no second mistake
     keep = tuple(

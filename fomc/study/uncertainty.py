@@ -455,7 +455,8 @@ def _allowed_names(quantities: dict[str, Quantity]) -> str:
 
 # -- parsing -----------------------------------------------------------------------------------
 
-_KEYS = {
+#: The keys of each law's table (beside ``distribution``).
+LAW_KEYS = {
     "fixed": ("value",),
     "uniform": ("low", "high", "relative"),
     "normal": ("mean", "std", "relative"),
@@ -505,7 +506,7 @@ def parse_law(check, value: Any, path: str, quantity: Quantity, facts: CellFacts
     if kind not in DISTRIBUTIONS:
         check.fail(f"{path}.distribution", kind, " or ".join(repr(k) for k in DISTRIBUTIONS))
         return Distribution.fixed(quantity.nominal or 0.0)
-    spec = check.table(value, path, ("distribution", *_KEYS[kind]))
+    spec = check.table(value, path, ("distribution", *LAW_KEYS[kind]))
     if quantity.name == "alpha" and kind not in ("fixed", "choice"):
         check.fail(f"{path}.distribution", kind, f"'fixed' or 'choice' (at most {MAX_ORDERS} "
                    "orders: each needs its own orbit search and kernel launch)")  # fmt: skip

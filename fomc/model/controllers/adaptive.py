@@ -26,9 +26,9 @@ import numpy as np
 import taichi as ti
 
 from fomc.errors import FomcInputError
-from fomc.model.controllers.base import Controller
+from fomc.model.controllers.base import Controller, setting
 from fomc.model.params import Block
-from fomc.validate import MAX_SETTING, check_flag, check_number, check_vector
+from fomc.validate import MAX_SETTING, check_flag, check_vector
 
 SWITCHING = {"sgn": 0, "sat": 1, "tanh": 2}
 
@@ -61,17 +61,41 @@ class Adaptive(Controller):
 
     name: ClassVar[str] = "adaptive"
 
-    eta: tuple[float, ...] | None = None
-    mu: float = 0.5
-    M: float = 0.5
-    gamma: tuple[float, ...] | None = None
-    gamma_k: float | None = None
-    theta_hat0: tuple[float, ...] | None = None
-    k_hat0: float | None = None
-    switching: str = "sat"
-    delta: float = 0.05
-    remark3: bool = False
-    memory_factor: float = 1.0
+    eta: tuple[float, ...] | None = setting(
+        None, doc="sliding-surface gains eta_1 .. eta_n (eq. sliding_surface); none: 4 each",
+        allowed="n numbers > 0 whose sliding dynamics are stable (Matignon: the roots of "
+        "lambda^n + eta_n lambda^(n-1) + ... + eta_1 have |arg| > alpha pi / 2)",
+    )  # fmt: skip
+    mu: float = setting(0.5, low=0.0, low_open=True, high=MAX_SETTING,
+                        doc="reaching gain mu of u_s (eq. control_input_3)")  # fmt: skip
+    M: float = setting(0.5, low=0.0, high=MAX_SETTING,
+                       doc="disturbance bound M of u_s (eq. control_input_3)")  # fmt: skip
+    gamma: tuple[float, ...] | None = setting(
+        None, allowed="m numbers >= 0",
+        doc="adaptation rates gamma_1 .. gamma_m of theta_hat; none: the plant's paper values",
+    )  # fmt: skip
+    gamma_k: float | None = setting(
+        None, low=0.0, high=MAX_SETTING,
+        doc="adaptation rate of k_hat; none: the plant's paper value",
+    )  # fmt: skip
+    theta_hat0: tuple[float, ...] | None = setting(
+        None, allowed="m finite numbers", doc="theta_hat(0); none: the plant's paper values",
+    )  # fmt: skip
+    k_hat0: float | None = setting(None, low=0.0, high=MAX_SETTING,
+                                   doc="k_hat(0); none: the plant's paper value")  # fmt: skip
+    switching: str = setting(
+        "sat", allowed=" or ".join(repr(k) for k in SWITCHING),
+        doc="sw(S): sgn, sat(S / delta) or tanh(S / delta) (Remark 4); in a study also "
+        "switching = { kind, delta }",
+    )  # fmt: skip
+    delta: float = setting(0.05, low=0.0, low_open=True, high=MAX_SETTING,
+                           doc="boundary-layer width of sat / tanh", unit="of S")  # fmt: skip
+    remark3: bool = setting(False, allowed="true or false",
+                            doc="u_s = -mu sw(S) / g (Remark 3) instead of -(M + mu) sw(S) / g")
+    memory_factor: float = setting(
+        1.0, low=0.0, high=1.0,
+        doc="lambda, the weight of the delayed control u(t - T) in u_eq (1 in the paper)",
+    )  # fmt: skip
 
     @classmethod
     def state_names(cls, plant) -> tuple[str, ...]:
@@ -114,16 +138,12 @@ class Adaptive(Controller):
         eta = check_vector("adaptive.eta", s.eta, plant.n)
         check_vector("adaptive.gamma", s.gamma, plant.m, nonnegative=True)
         check_vector("adaptive.theta_hat0", s.theta_hat0, plant.m)
-        check_number("adaptive.gamma_k", s.gamma_k, low=0.0, high=MAX_SETTING)
-        check_number("adaptive.k_hat0", s.k_hat0, low=0.0, high=MAX_SETTING)
-        check_number("adaptive.mu", s.mu, low=0.0, low_open=True, high=MAX_SETTING)
-        check_number("adaptive.M", s.M, low=0.0, high=MAX_SETTING)
-        check_number("adaptive.memory_factor", s.memory_factor, low=0.0, high=1.0)
+        # gamma_k, k_hat0 (filled in), mu, M, delta, memory_factor: their declared ranges (delta:
+        # a boundary layer wider than the largest state the engine keeps means sw = S / delta)
+        self.check_declared(s)
         check_flag("adaptive.remark3", s.remark3)
         if not isinstance(s.switching, str) or s.switching not in SWITCHING:
             raise FomcInputError("adaptive.switching", s.switching, ", ".join(SWITCHING))
-        # the boundary layer: wider than the largest state the engine keeps means sw = S / delta
-        check_number("adaptive.delta", s.delta, low=0.0, low_open=True, high=MAX_SETTING)
         alpha = plant.alpha if alpha is None else alpha
         roots, margin = matignon_roots(eta, alpha)
         if margin <= 0:

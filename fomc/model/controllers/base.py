@@ -16,14 +16,48 @@ A controller class provides, for a given plant:
   values of its states.
 
 Settings common to all: ``t_on`` [s] (None: the paper's 4 T) and ``u_max`` (None: no saturation).
+
+Each setting is a dataclass field; declared with :func:`setting`, it carries its unit, its allowed
+range and a line of help, which ``fomc schema`` prints and :meth:`Controller.check` enforces (a
+plugin's settings declared so are documented and checked like the built-in ones).
 """
 
+import dataclasses
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 from fomc.validate import check_number
+
+
+def setting(default: Any = None, *, doc: str = "", unit: str = "", allowed: str = "",
+            low: float | None = None, high: float | None = None, low_open: bool = False) -> Any:
+    """A controller setting: a dataclass field with ``default`` and its description for
+    ``fomc schema`` (``doc``, ``unit``, ``allowed`` in words). A scalar setting with ``low`` /
+    ``high`` is range-checked by :meth:`Controller.check` (``low_open``: low itself excluded);
+    the words of ``allowed`` default to that range."""
+    if not allowed and (low is not None or high is not None):
+        bracket = "(" if low_open else "["
+        allowed = f"a number in {bracket}{low if low is not None else '-inf':g}, " \
+                  f"{high if high is not None else 'inf':g}]"
+    metadata = {"doc": doc, "unit": unit, "allowed": allowed, "low": low, "high": high,
+                "low_open": low_open}  # fmt: skip
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def declared_bounds(settings) -> list[tuple[str, float, float, bool]]:
+    """(field, low, high, low_open) of every setting of ``settings`` declared with a range."""
+    out = []
+    for item in fields(settings):
+        meta = item.metadata
+        if meta.get("low") is None and meta.get("high") is None:
+            continue
+        low = -math.inf if meta.get("low") is None else meta["low"]
+        high = math.inf if meta.get("high") is None else meta["high"]
+        out.append((item.name, low, high, bool(meta.get("low_open"))))
+    return out
 
 
 @dataclass(frozen=True)
@@ -44,8 +78,15 @@ class Controller(ABC):
     name: ClassVar[str] = ""
     needs_orbit: ClassVar[bool] = False
 
-    t_on: float | None = None
-    u_max: float | None = None
+    t_on: float | None = setting(
+        None, unit="s", low=0.0, allowed="a time >= 0 (in a study: time.control_on)",
+        doc="switch-on time; None: the plant's default (the paper's 4 T)",
+    )  # fmt: skip
+    # 1e12: "no saturation" in any unit a plant of states up to 1e6 could use
+    u_max: float | None = setting(
+        None, unit="the plant's input", low=0.0, low_open=True, high=1e12,
+        doc="saturation |u| <= u_max; none: not saturated",
+    )  # fmt: skip
 
     @classmethod
     def state_names(cls, plant) -> tuple[str, ...]:
@@ -68,11 +109,15 @@ class Controller(ABC):
     def check(self, plant, alpha: float | None = None) -> None:
         """Validate the settings against the plant (sizes) and the order ``alpha`` (default the
         plant's); raise :class:`FomcInputError`."""
-        if self.t_on is not None:
-            check_number(f"{self.name}.t_on", self.t_on, low=0.0)
-        if self.u_max is not None:
-            # 1e12: "no saturation" in any unit a plant of states up to 1e6 could use
-            check_number(f"{self.name}.u_max", self.u_max, low=0.0, low_open=True, high=1e12)
+        self.check_declared(self)
+
+    def check_declared(self, settings: "Controller") -> None:
+        """Every scalar setting of ``settings`` (these settings, or their resolved copy) declared
+        with a range (:func:`setting`) in it; None is a setting left to its default."""
+        for name, low, high, low_open in declared_bounds(settings):
+            value = getattr(settings, name)
+            if value is not None:
+                check_number(f"{self.name}.{name}", value, low=low, high=high, low_open=low_open)
 
     def settings(self) -> dict[str, Any]:
         """The settings as plain data (for metrics.json and reports)."""

@@ -26,10 +26,10 @@ import taichi as ti
 
 from fomc.errors import FomcInputError
 from fomc.model import orbit_series as series
-from fomc.model.controllers.base import Controller
+from fomc.model.controllers.base import Controller, setting
 from fomc.model.params import Block
 from fomc.model.plants.base import drift, evaluate_plant
-from fomc.validate import MAX_SETTING, check_flag, check_number, check_vector
+from fomc.validate import MAX_SETTING, check_flag, check_vector
 
 
 def linearisation(plant, orbit, t: np.ndarray, theta=None, constants=None) -> np.ndarray:
@@ -90,15 +90,22 @@ class Linear(Controller):
     name: ClassVar[str] = "linear"
     needs_orbit: ClassVar[bool] = True
 
-    gains: tuple[float, ...] | None = None
-    bandwidth: float = 2.0
-    divide_by_g: bool = True
+    gains: tuple[float, ...] | None = setting(
+        None, allowed='n numbers >= 0, or "auto"',
+        doc='feedback gains K on e = x - x_upo; "auto" (none): the rule with bandwidth sets them '
+        "from the target orbit (Rahimi et al. 2012)",
+    )  # fmt: skip
+    bandwidth: float = setting(
+        2.0, low=0.0, low_open=True, high=MAX_SETTING, unit="rad/s",
+        doc="the gain rule's closed-loop bandwidth (used when gains are auto)",
+    )  # fmt: skip
+    divide_by_g: bool = setting(True, allowed="true or false",
+                                doc="u = -K^T e / g(t, x): the plant sees the force -K^T e")
 
     def check(self, plant, alpha: float | None = None) -> None:
         super().check(plant, alpha)
         if self.gains is not None:
             check_vector("linear.gains", self.gains, plant.n, nonnegative=True)
-        check_number("linear.bandwidth", self.bandwidth, low=0.0, low_open=True, high=MAX_SETTING)
         check_flag("linear.divide_by_g", self.divide_by_g)
 
     def resolved_settings(self, plant) -> dict:

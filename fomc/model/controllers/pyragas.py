@@ -10,7 +10,7 @@ from typing import ClassVar
 
 import taichi as ti
 
-from fomc.model.controllers.base import Controller
+from fomc.model.controllers.base import Controller, setting
 from fomc.model.params import Block
 from fomc.validate import check_flag, check_vector
 
@@ -22,8 +22,12 @@ class Pyragas(Controller):
 
     name: ClassVar[str] = "pyragas"
 
-    gains: tuple[float, ...] | None = None
-    divide_by_g: bool = True
+    gains: tuple[float, ...] | None = setting(
+        None, allowed="n numbers >= 0",
+        doc="delayed-feedback gains K on e = x(t) - x(t - T); none: 0 on x1 .. x_(n-1), 1 on x_n",
+    )  # fmt: skip
+    divide_by_g: bool = setting(True, allowed="true or false",
+                                doc="u = -K^T e / g(t, x): the plant sees the force -K^T e")
 
     def resolved_gains(self, plant) -> tuple[float, ...]:
         if self.gains is not None:

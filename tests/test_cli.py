@@ -90,12 +90,13 @@ def test_quick_benchmark_runs_and_reports_every_section():
 def test_only_commands_that_run_kernels_take_arch(capsys):
     """validate and report start no Taichi, so a backend option there would mean nothing; regress
     always runs its study, so it takes one. Every command is one or the other."""
-    from fomc.cli import KERNEL_COMMANDS, _parser, main
+    from fomc.cli import KERNEL_COMMANDS, PLAIN_COMMANDS, _parser, main
 
     parser = _parser()
     choices = parser._subparsers._group_actions[0].choices
-    assert set(choices) == KERNEL_COMMANDS | {"validate", "report"}
-    for command in ("validate", "report"):
+    assert set(choices) == KERNEL_COMMANDS | PLAIN_COMMANDS
+    assert not KERNEL_COMMANDS & PLAIN_COMMANDS
+    for command in ("validate", "report", "schema", "new"):
         assert main([command, "--arch", "cpu", "x"]) == 2
         assert "unrecognized arguments: --arch" in capsys.readouterr().err
     for command in ("run", "regress", "simulate", "upo", "chaos", "example", "bench"):

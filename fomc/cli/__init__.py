@@ -19,6 +19,8 @@ from fomc.errors import FomcInputError
 #: itself, once its study and golden file are: it always runs the study). validate and report
 #: run no kernel, nor do schema and new: they take no ``--arch`` and never start Taichi.
 KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos"})
+#: Commands that run no kernel: no ``--arch``, no Taichi runtime.
+PLAIN_COMMANDS = frozenset({"validate", "report", "schema", "new"})
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -72,8 +72,20 @@ def _describe(study) -> str:
         f"({axes}) x {len(cell.controllers)} controller(s) ({', '.join(cell.controllers)}); "
         f"{cell.system}, alpha = {cell.alpha:g}, T = {cell.period:.6g} s, dt = {cell.dt:.6g} s "
         f"({cell.delay_steps} steps per T), t_end = {cell.t_end:.6g} s, control on at "
-        f"{cell.control_on:.6g} s; seed {study.seed}, digest {study.digest}"
+        f"{cell.control_on:.6g} s; {_sampled(cell.uncertainty)}; seed {study.seed}, digest "
+        f"{study.digest}"
     )
+
+
+def _sampled(uncertainty) -> str:
+    """What a cell samples, in words: the design and the drawn quantities."""
+    design = uncertainty.design
+    name = design if isinstance(design, str) else f"design file {design.source}"
+    drawn = [q.name for q, _ in uncertainty.drawn]
+    if not drawn:
+        return "nothing sampled (every quantity fixed)"
+    shown = ", ".join(drawn[:6]) + (f", ... ({len(drawn)} in all)" if len(drawn) > 6 else "")
+    return f"{name} design of {len(drawn)} uncertain quantities ({shown})"
 
 
 def run_regress(args: argparse.Namespace) -> int:

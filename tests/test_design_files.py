@@ -261,6 +261,28 @@ def test_rows_of_mixed_orders_and_switch_ons_are_those_of_the_studies_that_fix_t
                 assert same, (i, kind, column, got[column], want[column])
 
 
+def test_scenarios_that_differ_only_in_switch_on_share_one_gain_design(monkeypatch):
+    """The linear gains do not depend on the switch-on: 8 scenarios of one order and bandwidth
+    with 8 switch-on times make one gain design per kernel launch (chunks of 4: 2), not 8."""
+    from fomc.model.controllers.linear import Linear
+
+    design = _design(8, seed=6).drop(columns=["alpha", "linear_bandwidth"])
+    design["control_on"] = np.linspace(0.5, 1.0, 8) * 2 * np.pi
+    calls = []
+    original = Linear.design
+
+    def counted(self, plant, context):
+        calls.append(self.t_on)
+        return original(self, plant, context)
+
+    study = study_from_mapping(STUDY)
+    before = fomc.evaluate(study, design, controllers=["linear"])
+    monkeypatch.setattr(Linear, "design", counted)
+    after = fomc.evaluate(study, design, controllers=["linear"])
+    assert len(calls) == 2, calls  # one per launch: the first scenario's settings design it
+    pd.testing.assert_frame_equal(before, after, check_exact=True)
+
+
 LINE = re.compile(r"^\S.*: got .*; allowed: .+$")
 
 

@@ -23,7 +23,7 @@ the same whether a run is observed or not.
 """
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -145,8 +145,13 @@ class ClosedLoop:
         disturbance,
         dt: float,
         context=None,
+        encoded: dict | None = None,
     ) -> np.ndarray:
-        """One trajectory's parameter row. ``dt`` must already be the adjusted step."""
+        """One trajectory's parameter row. ``dt`` must already be the adjusted step.
+        ``encoded``: a cache of the controller's blocks (its ``encode``, a gain design for the
+        linear law) by its settings less ``t_on`` and ``u_max``, which are the loop block's: rows
+        whose settings differ only in those share one encoding (a controller's ``encode`` must not
+        read them)."""
         _, delay_steps = adjusted_step(self.period, dt)  # round(T / dt): T on the grid
         t_on = switch_on_time(settings, self.plant, self.period)
         u_max = NO_SATURATION if settings.u_max is None else settings.u_max
@@ -161,7 +166,13 @@ class ClosedLoop:
                 "u_max": u_max,
             },
         }
-        values.update(settings.encode(self.plant, context))
+        if encoded is None:
+            values.update(settings.encode(self.plant, context))
+        else:
+            key = replace(settings, t_on=None, u_max=None)
+            if key not in encoded:
+                encoded[key] = settings.encode(self.plant, context)
+            values.update(encoded[key])
         return self.layout.row(values)
 
     def columns(self, block: str | Block, field: str | None = None) -> slice:
@@ -336,12 +347,13 @@ def run_loop(
         return np.broadcast_to(np.asarray(value, dtype=np.float64), (batch, width))
 
     # the controller's blocks (a gain design for the linear law) once per distinct settings
-    templates = {}
+    # apart from the switch-on and saturation (a sampled control_on: one design, not one each)
+    templates, encoded = {}, {}
     for unique in dict.fromkeys(each):
         unique.check(plant, alpha)
         templates[unique] = loop.params_row(
             unique, theta=plant.theta, constants=plant.constants,
-            disturbance=disturbance_module.Disturbance(), dt=dt, context=context,
+            disturbance=disturbance_module.Disturbance(), dt=dt, context=context, encoded=encoded,
         )  # fmt: skip
     rows = np.stack([templates[s] for s in each])
     rows[:, loop.columns("theta")] = rows_of(theta, plant.theta, plant.m)

@@ -12,7 +12,8 @@ A controller class provides, for a given plant:
   x(t - T), u(t - T) and extra states (t - T). The closed loop gates the law on t >= t_on and
   saturates u; the law itself computes the unsaturated control;
 - ``encode(plant, context)``: the values of its blocks (``{block: {field: value}}``, or the
-  block's numbers), and ``initial_extra(plant)``: the initial
+  block's numbers; it must not read ``t_on`` or ``u_max``, which are the loop block's: rows that
+  differ only in those share one encoding), and ``initial_extra(plant)``: the initial
   values of its states.
 
 Settings common to all: ``t_on`` [s] (None: the paper's 4 T) and ``u_max`` (None: no saturation).

@@ -286,8 +286,8 @@ def test_plugin_names_are_listed_without_importing_them(test_site, installed):
     installed(test_site)
     assert plant_names() == ["broken", "duffing", "gyro", "misnamed", "no_attribute", "raises",
                              "twin", "wrong_type"]  # fmt: skip
-    assert controller_names() == ["adaptive", "linear", "pyragas", "none", "not_a_controller",
-                                  "quiet"]  # fmt: skip
+    assert controller_names() == ["adaptive", "linear", "pyragas", "none", "handover",
+                                  "not_a_controller", "quiet"]  # fmt: skip
     assert not [name for name in sys.modules if name.startswith("fomc_test_")]
 
 

@@ -29,3 +29,8 @@ $fomc simulate --system gyro --scenario chaotic --controllers $all --t-end 150 -
 $fomc upo --system gyro --scenario chaotic --out reports/paper/gyro-chaotic-upo
 $fomc simulate --system gyro --scenario chaotic --period 12.566370614359172 --controllers adaptive,linear --t-end 150 --save-every 50 --no-plot --out reports/paper/gyro-chaotic-variants/T-4pi
 $fomc simulate --system gyro --scenario chaotic $v --no-disturbance --out reports/paper/gyro-chaotic-variants/no-disturbance
+# the objections (issue 17): every open design choice over 600 s, the hand-over, the conditioning
+py=${PYTHON:-.venv/bin/python}
+$py reports/paper/design_choices.py --out reports/paper/design-choices
+$py reports/paper/handover.py --out reports/paper/handover
+$py reports/paper/conditioning.py --out reports/paper/conditioning

@@ -1,5 +1,6 @@
 """The controllers, by name: ``adaptive`` (Theorem 1), ``linear`` (after Rahimi et al. 2012),
-``pyragas`` (classical delayed feedback) and ``none`` (open loop), then those installed packages
+``pyragas`` (classical delayed feedback), ``none`` (open loop) and ``handover`` (linear, then
+adaptive: the hand-over experiment), then those installed packages
 declare under the entry-point group ``fomc.controllers`` (:mod:`fomc.model.registry`). Adding
 one: a module with a :class:`~fomc.model.controllers.base.Controller` subclass whose ``name`` is
 its registered name, declared as an entry point of your own package or, inside fomc, one entry in
@@ -13,6 +14,7 @@ _REGISTRY = {
     "linear": "fomc.model.controllers.linear:Linear",
     "pyragas": "fomc.model.controllers.pyragas:Pyragas",
     "none": "fomc.model.controllers.none:OpenLoop",
+    "handover": "fomc.model.controllers.handover:Handover",
 }
 
 CONTROLLERS = Registry(

@@ -40,7 +40,6 @@ def _run(setting, controller):
     return solution
 
 
-
 def test_before_the_hand_over_it_is_the_linear_controller_and_after_it_the_adaptive(setting):
     plant, dt, _ = setting
     linear = _run(setting, Linear(t_on=T_ON))
@@ -48,7 +47,7 @@ def test_before_the_hand_over_it_is_the_linear_controller_and_after_it_the_adapt
     np.testing.assert_allclose(late.y[0, :, : plant.n], linear.y[0, :, : plant.n], rtol=0,
                                atol=1e-12)  # fmt: skip
     # its adaptive states waited: theta_hat, k_hat at their initial values, I^a e = 0
-    extras = late.y[0, -1, plant.n:]
+    extras = late.y[0, -1, plant.n :]
     initial = Handover(t_on=T_ON, t_handover=1.0).initial_extra(plant)
     np.testing.assert_array_equal(extras, initial)
     adaptive = _run(setting, Adaptive(t_on=T_ON))
@@ -64,7 +63,7 @@ def test_a_hand_over_in_between_follows_the_linear_run_until_then(setting):
     np.testing.assert_allclose(handed.y[0, :step, : plant.n], linear.y[0, :step, : plant.n],
                                rtol=0, atol=1e-12)  # fmt: skip
     assert np.max(np.abs(handed.y[0, -1, : plant.n] - linear.y[0, -1, : plant.n])) > 1e-9
-    assert np.any(handed.y[0, -1, plant.n:] != Handover(t_handover=1.0).initial_extra(plant))
+    assert np.any(handed.y[0, -1, plant.n :] != Handover(t_handover=1.0).initial_extra(plant))
 
 
 @pytest.mark.parametrize("settings,field", [

@@ -160,6 +160,8 @@ def summary(table: pd.DataFrame, seed: int = 0, tolerance: dict[int, float] | No
             row["periodicity_error_max_median"] = stats.quantiles(
                 group["periodicity_error_max"], (0.5,))[0]
         row["control_rms_median"] = median(group["control_rms"])
+        # reference-free: an orbit held by a persistent control is not a natural orbit of the plant
+        row["control_steady_rms_median"] = median(group["control_steady_rms"])
         row["control_peak_median"] = median(group["control_peak"])
         row["k_hat_final_median"] = median(group["k_hat_final"])
         row["stopped"] = int((group["status"] != "OK").sum())

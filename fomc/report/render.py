@@ -132,6 +132,8 @@ def _headline(summary: pd.DataFrame, axes: list[str], has_max: bool) -> pd.DataF
                 row["steady_state_error_max_median_high"])  # fmt: skip
         entry["tolerance"] = _value(row["tolerance"])
         entry["median control RMS"] = _number(row["control_rms_median"])
+        if "control_steady_rms_median" in row:
+            entry["median steady control RMS"] = _number(row["control_steady_rms_median"])
         entry["stopped"] = f"{int(row['stopped'])} ({_share(row['stopped'] / row['trajectories'])})"
         rows.append(entry)
     return pd.DataFrame(rows)

@@ -5,9 +5,11 @@
 
 Three families of N scenarios, the controllers on at 4 T, every trajectory's time series kept
 (``engine.keep``): the paper's nominal FO Duffing (a = 0.98, d = 0.2 cos 2t) from x(0) ~
-U([-1, 1]^2), and the laws of the shipped studies ``duffing_robustness`` and ``gyro_robustness``
-(their first sweep cell: theta +-10 %, a disturbance tone of amplitude up to 0.2, the same x(0)
-law; the gyro in its chaotic scenario). Per trajectory:
+U([-1, 1]^2), and the laws of the shipped studies ``duffing_robustness``, ``paper_gyro`` and
+``gyro_robustness`` without their sweeps (theta +-10 % and a disturbance tone of amplitude up to
+0.2 at a random frequency for the robustness studies; the nominal gyro with the paper's
+d = 0.1 sin t for paper_gyro; the same x(0) law; the gyro in its chaotic scenario). Per
+trajectory:
 
 - *mismatch before switch-on*: the RMS of the tracking error ||x - x*|| over the last open-loop
   period [t_on - T, t_on) (x* the target UPO), and the RMS of the periodicity error
@@ -48,11 +50,13 @@ NOMINAL = {
                                    "disturbance1_phase": math.pi / 2}},
     "controllers": {"adaptive": {"kind": "adaptive"}, "linear": {"kind": "linear"}},
 }  # fmt: skip
-#: The families: the nominal Duffing, and the laws of the shipped robustness studies (the first
-#: cell of their sweep: theta +-10 %, a disturbance tone of amplitude up to 0.2).
+#: The families: the nominal Duffing, and the laws of shipped studies without their sweep
+#: (duffing_robustness, gyro_robustness: theta +-10 %, a disturbance tone of amplitude up to 0.2
+#: and random frequency; paper_gyro: the nominal gyro with the paper's d = 0.1 sin t, on at 4 T).
 FAMILIES = {
     "duffing, nominal plant": NOMINAL,
     "duffing_robustness laws": "studies/duffing_robustness.toml",
+    "paper_gyro laws": "studies/paper_gyro.toml",
     "gyro_robustness laws": "studies/gyro_robustness.toml",
 }
 
@@ -162,7 +166,7 @@ def figure(points: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     plants = list(FAMILIES)
-    fig, axes = plt.subplots(1, len(plants), figsize=(15, 4.5))
+    fig, axes = plt.subplots(1, len(plants), figsize=(5 * len(plants), 4.5))
     for ax, plant in zip(axes, plants, strict=True):
         family = points[(points["plant"] == plant) & (points["controller"] != OPEN_LOOP)]
         for controller, group in family.groupby("controller"):

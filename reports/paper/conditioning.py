@@ -21,7 +21,7 @@ For each family and controller: the Spearman rank correlation of final distance 
 (scipy.stats.spearmanr, with its p-value), the least-squares slope of final against mismatch, and
 the shares that converged to the UPO and that became T-periodic, split by the fate of the same
 scenario without control (an ``open_loop`` controller in the same study): settles to a T-periodic
-motion for good (a coexisting stable orbit), or stays aperiodic. Writes ``points.csv``,
+motion for good (a coexisting stable orbit), or stays aperiodic. Writes ``points.parquet``,
 ``table.csv``, ``table.md``, ``split.csv`` and ``scatter.png``.
 """
 
@@ -190,7 +190,7 @@ def main() -> None:
     args = parser.parse_args()
     points, summary, split = measure(args.scenarios, args.t_end)
     args.out.mkdir(parents=True, exist_ok=True)
-    points.to_csv(args.out / "points.csv", index=False)
+    points.to_parquet(args.out / "points.parquet", index=False)
     summary.to_csv(args.out / "table.csv", index=False)
     split.to_csv(args.out / "split.csv", index=False)
     (args.out / "table.md").write_text(markdown(summary, split, args.scenarios, args.t_end))

@@ -176,6 +176,7 @@ def test_errors_raised_in_python_name_arguments_and_the_command_line_its_options
         with pytest.raises(FomcInputError) as raised:
             fomc.run(changed, out=stored, **options)
         assert raised.value.field == field and "the study changed" in raised.value.allowed
+        assert "`force`" in raised.value.allowed and "--" not in raised.value.allowed
     for argument, value in (("cell", 3), ("trajectory", 3), ("controller", "pid")):
         arguments = {"cell": 0, "trajectory": 0, "controller": "linear", argument: value}
         with pytest.raises(FomcInputError) as raised:
@@ -189,7 +190,8 @@ def test_errors_raised_in_python_name_arguments_and_the_command_line_its_options
     study.write_text(_toml(changed.source))
     capsys.readouterr()
     assert main(["run", str(study), "--out", str(stored), "--resume", "--quiet"]) == 2
-    assert capsys.readouterr().err.startswith("fomc: error: --resume: ")
+    err = capsys.readouterr().err
+    assert err.startswith("fomc: error: --resume: ") and "start over with --force" in err
     assert main(["run", str(study), "--out", str(stored), "--quiet", "--no-report"]) == 2
     assert capsys.readouterr().err.startswith("fomc: error: --out: ")
     assert main(["simulate", "--from", str(stored), "--cell", "3", "--trajectory", "0",

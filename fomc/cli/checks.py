@@ -77,7 +77,8 @@ def named_as_options(options: Mapping[str, str]) -> Iterator[None]:
     """Re-raise a library's FomcInputError under the option that set the field: ``{"t_end":
     "--t-end", "constants": "--set constants"}`` turns ``t_end`` into ``--t-end`` and
     ``constants.omega`` into ``--set constants.omega`` (a field named exactly wins over its
-    head). Errors of other fields, and every error about a file or folder (a
+    head; an argument named in backquotes in the allowed text, `force`, becomes its option too).
+    Errors of other fields, and every error about a file or folder (a
     :class:`~fomc.io.files.StoreError`, whose field is its path), pass unchanged."""
     from fomc.io.files import StoreError
 
@@ -87,13 +88,18 @@ def named_as_options(options: Mapping[str, str]) -> Iterator[None]:
         raise
     except FomcInputError as error:
         head, dot, rest = error.field.partition(".")
+        allowed = error.allowed
+        for name, option in options.items():  # a remedy's `argument` is the option here
+            allowed = allowed.replace(f"`{name}`", option)
         if error.field in options:
             field = options[error.field]
         elif head in options:
             field = options[head] + dot + rest
+        elif allowed != error.allowed:
+            field = error.field
         else:
             raise
-        raise FomcInputError(field, error.given, error.allowed) from None
+        raise FomcInputError(field, error.given, allowed) from None
 
 
 def finite_values(option: str, text: str, count: int, bound: float) -> tuple[float, ...]:

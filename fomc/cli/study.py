@@ -15,7 +15,7 @@ from fomc.errors import FomcInputError
 
 RUNS = Path("runs")  # where commands write by default (gitignored): never the committed reports
 #: Arguments of :func:`fomc.study.run.run_study` (named in its errors) -> fomc run's options.
-RUN_OPTIONS = {"resume": "--resume", "out": "--out"}
+RUN_OPTIONS = {"resume": "--resume", "out": "--out", "force": "--force"}
 #: Arguments of :class:`fomc.study.dask_cluster.Cluster` (named in its errors) -> the options.
 CLUSTER_OPTIONS = {"scheduler": "--scheduler", "workers": "--workers",
                    "cluster": "--scheduler/--workers"}  # fmt: skip

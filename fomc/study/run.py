@@ -470,14 +470,15 @@ def _now() -> str:
 def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> None:
     """Refuse to continue a store of another format, fomc version or study (one line each),
     naming ``field``: the argument of :func:`run_study` that asked for it, ``resume`` or ``out``
-    (the command line names its options: ``--resume``, ``--out``)."""
+    (the command line names its options: ``--resume``, ``--out``); the remedy names the
+    arguments in backquotes (`out`, `force`), which the command line reads as its options."""
     import fomc
 
     written = store.store_format(previous)
     if written != store.STORE_FORMAT:
         raise FomcInputError(
             field, str(out), f"a results store of format {store.STORE_FORMAT} to continue: this "
-            f"one is of format {written} (written by an older fomc); start over with --force",
+            f"one is of format {written} (written by an older fomc); start over with `force`",
         )  # fmt: skip
     versions = previous.get("versions")
     version = versions.get("fomc") if isinstance(versions, dict) else None
@@ -485,13 +486,13 @@ def _check_resumable(previous: dict, study: Study, out: Path, field: str) -> Non
         raise FomcInputError(
             field, str(out), f"a store written by this fomc version to continue: it was written "
             f"by fomc {version}, this is fomc {fomc.__version__} (continue it with that version, "
-            "run into another --out, or start over with --force)",
+            "run into another `out`, or start over with `force`)",
         )  # fmt: skip
     if previous.get("digest") != study.digest:
         raise FomcInputError(
             field, str(out), f"a store of the same study: it holds digest "
             f"{previous.get('digest')}, this study is {study.digest} (the study changed; run it "
-            "into another --out, or start over with --force)",
+            "into another `out`, or start over with `force`)",
         )  # fmt: skip
 
 

@@ -1,4 +1,5 @@
-"""Reference problems of the engine, by name: exact-solution tests, the open-loop FO Duffing
+"""Reference problems of the engine, by name: exact-solution tests (the relaxation; the forced
+linear fractional oscillator, whose frequency response is exact), the open-loop FO Duffing
 oscillator, and a 9-state delayed system the benchmark uses.
 
 Adding a problem: one module defining a :class:`~fomc.engine.problem.FractionalProblem`, and one
@@ -15,6 +16,7 @@ _REGISTRY = {
     "relaxation": "fomc.model.problems.relaxation:RELAXATION",
     "duffing_open_loop": "fomc.model.problems.duffing:DUFFING_OPEN_LOOP",
     "delayed_duffing9": "fomc.model.problems.delayed_duffing9:DELAYED_DUFFING9",
+    "fractional_oscillator": "fomc.model.problems.fractional_oscillator:FRACTIONAL_OSCILLATOR",
 }
 
 PROBLEMS = Registry(

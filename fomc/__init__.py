@@ -13,6 +13,9 @@ that ``import fomc`` stays cheap and starts no Taichi):
   :func:`load_results`, :func:`evaluate` (a design matrix of your own, one row per scenario, in
   the batched engine); :func:`study_from_mapping` and :func:`run_study` (the store's runner
   underneath);
+- beyond sampling: :func:`falsify` (the worst case in the uncertainty box, by CMA-ES) and
+  :func:`rare` (a small failure probability, by subset simulation; :func:`crude_monte_carlo`
+  the cross-check);
 - errors: :class:`FomcInputError` (every user error names its field and the allowed range).
 
 fomc prints nothing: its messages and progress go to the ``fomc`` logger (INFO), silent until
@@ -53,6 +56,9 @@ _WHERE = {
     "load_results": "fomc.api",
     "run_study": "fomc.study.run",
     "evaluate": "fomc.study.evaluate",
+    "falsify": "fomc.search.falsify",
+    "rare": "fomc.search.rare",
+    "crude_monte_carlo": "fomc.search.rare",
     "FomcInputError": "fomc.errors",
 }
 

@@ -1,7 +1,8 @@
 """The ``fomc`` command line: its entry point. Each command's options, checks and run are in its
 own module (:mod:`fomc.cli.apps`: example, bench; :mod:`fomc.cli.simulate`: simulate, upo;
-:mod:`fomc.cli.chaos`; :mod:`fomc.cli.study`: validate, run, report, regress), which wire files
-and options to the library, nothing more."""
+:mod:`fomc.cli.chaos`; :mod:`fomc.cli.study`: validate, run, report, regress;
+:mod:`fomc.cli.search`: falsify, rare), which wire files and options to the library, nothing
+more."""
 
 from __future__ import annotations
 
@@ -17,11 +18,12 @@ from fomc.errors import FomcInputError
 #: arguments are checked (by :func:`main`, between a command's prepare and its run; by regress
 #: itself, once its study and golden file are: it always runs the study). validate and report
 #: run no kernel: they take no ``--arch`` and never start Taichi.
-KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos"})
+KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos",
+                             "falsify", "rare"})  # fmt: skip
 
 
 def _parser() -> argparse.ArgumentParser:
-    from fomc.cli import apps, chaos, simulate, study
+    from fomc.cli import apps, chaos, search, simulate, study
 
     parser = Parser(
         prog="fomc",
@@ -36,6 +38,7 @@ def _parser() -> argparse.ArgumentParser:
     simulate.configure(commands)
     chaos.configure_parser(commands)
     study.configure(commands)
+    search.configure(commands)
     for name, command in commands.choices.items():
         if name in KERNEL_COMMANDS:
             command.add_argument(
@@ -90,7 +93,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from fomc.cli import apps, chaos, simulate, study
+    from fomc.cli import apps, chaos, search, simulate, study
 
     # the kernel commands check every argument and claim their output folder first (no Taichi,
     # nothing written), then start the engine and run
@@ -101,6 +104,8 @@ def _command(args: argparse.Namespace) -> int:
         "upo": simulate.prepare_upo,
         "chaos": chaos.prepare_command,
         "run": study.prepare_run,
+        "falsify": search.prepare_falsify,
+        "rare": search.prepare_rare,
     }
     if args.command in prepared:
         run = prepared[args.command](args)

@@ -107,8 +107,12 @@ class Expression:
         if node.kind == "compare":
             c = node.comparison
             value = _values(rows, c.metric)
-            return {">": value > c.threshold, ">=": value >= c.threshold,
-                    "<": value < c.threshold, "<=": value <= c.threshold}[c.op]  # fmt: skip
+            return {
+                ">": value > c.threshold,
+                ">=": value >= c.threshold,
+                "<": value < c.threshold,
+                "<=": value <= c.threshold,
+            }[c.op]
         parts = np.array([self._holds(part, rows) for part in node.parts])
         return parts.all(axis=0) if node.kind == "and" else parts.any(axis=0)
 
@@ -128,8 +132,10 @@ def _values(rows: pd.DataFrame, metric: str) -> np.ndarray:
 def parse(text, names, field: str = "failure") -> Expression:
     """``text`` as an :class:`Expression` over the metric ``names``; a mistake is one
     :class:`FomcInputError` naming ``field``, the place and what was expected."""
-    allowed = ("comparisons 'METRIC > NUMBER' (>, >=, <, <=) joined by 'and' / 'or', with "
-               "parentheses and 'diverged'")  # fmt: skip
+    allowed = (
+        "comparisons 'METRIC > NUMBER' (>, >=, <, <=) joined by 'and' / 'or', with "
+        "parentheses and 'diverged'"
+    )
     if not isinstance(text, str) or not text.strip():
         raise FomcInputError(field, text, allowed)
     if len(text) > MAX_LENGTH:

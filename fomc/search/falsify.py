@@ -72,20 +72,34 @@ class FalsifyResult:
 
     def __repr__(self) -> str:
         scenario = ", ".join(f"{k} = {v:.6g}" for k, v in self.worst.items())
-        verdict = "" if self.violated is None else (
-            f"; requirement {self.until!r} {'violated' if self.violated else 'held'}")  # fmt: skip
-        return (f"<FalsifyResult ({self.method}) {self.objective} = {self.value:.6g} after "
-                f"{self.closed_loops} closed loops{verdict}: {scenario}>")  # fmt: skip
+        verdict = (
+            ""
+            if self.violated is None
+            else (f"; requirement {self.until!r} {'violated' if self.violated else 'held'}")
+        )
+        return (
+            f"<FalsifyResult ({self.method}) {self.objective} = {self.value:.6g} after "
+            f"{self.closed_loops} closed loops{verdict}: {scenario}>"
+        )
 
     def to_dict(self) -> dict:
         return {
-            "method": self.method, "objective": self.objective, "until": self.until,
-            "model": self.model, "value": _json_number(self.value), "worst": self.worst,
+            "method": self.method,
+            "objective": self.objective,
+            "until": self.until,
+            "model": self.model,
+            "value": _json_number(self.value),
+            "worst": self.worst,
             "worst_metrics": {k: _json_value(v) for k, v in self.worst_row.items()},
-            "closed_loops": self.closed_loops, "budget": self.budget, "seed": self.seed,
-            "generations": len(self.history), "violated": self.violated, "stopped": self.stopped,
-            "space": self.space, "notes": self.notes,
-        }  # fmt: skip
+            "closed_loops": self.closed_loops,
+            "budget": self.budget,
+            "seed": self.seed,
+            "generations": len(self.history),
+            "violated": self.violated,
+            "stopped": self.stopped,
+            "space": self.space,
+            "notes": self.notes,
+        }
 
 
 def _json_number(value: float):
@@ -103,8 +117,9 @@ def _json_value(value):
 def _model(model, controller, cell):
     if hasattr(model, "evaluate") and hasattr(model, "laws"):
         if controller is not None:
-            raise FomcInputError("controller", controller, "nothing with a model object (its "
-                                 "controller is its own)")  # fmt: skip
+            raise FomcInputError(
+                "controller", controller, "nothing with a model object (its controller is its own)"
+            )
         return model
     if controller is None:
         raise FomcInputError("controller", None, "the name of one of the study's controllers")
@@ -112,15 +127,21 @@ def _model(model, controller, cell):
 
 
 def _budget(budget) -> int:
-    if isinstance(budget, bool) or not isinstance(budget, int | np.integer) or not (
-            1 <= budget <= MAX_BUDGET):  # fmt: skip
+    if (
+        isinstance(budget, bool)
+        or not isinstance(budget, int | np.integer)
+        or not (1 <= budget <= MAX_BUDGET)
+    ):
         raise FomcInputError("budget", budget, f"an integer in 1 .. {MAX_BUDGET} (closed loops)")
     return int(budget)
 
 
 def _seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not (
-            0 <= seed < 2**32 - 1):  # fmt: skip
+    if (
+        isinstance(seed, bool)
+        or not isinstance(seed, int | np.integer)
+        or not (0 <= seed < 2**32 - 1)
+    ):
         raise FomcInputError("seed", seed, "an integer in 0 .. 2^32 - 2")
     return int(seed)
 
@@ -131,8 +152,11 @@ class _Scorer:
     def __init__(self, model, objective, until) -> None:
         names = list(model.metrics)
         if objective is None and until is None:
-            raise FomcInputError("objective", None, f"a metric to maximise ({', '.join(names)}), "
-                                 "or a requirement to violate (until)")  # fmt: skip
+            raise FomcInputError(
+                "objective",
+                None,
+                f"a metric to maximise ({', '.join(names)}), or a requirement to violate (until)",
+            )
         if objective is not None and objective not in names:
             raise FomcInputError("objective", objective, f"one of {', '.join(names)}")
         self.objective = objective
@@ -182,32 +206,48 @@ class _Search:
             self.best_value = float(finite[best])
             self.best_point = design.iloc[best].to_dict()
             self.best_row = rows.iloc[best].to_dict()
-        self.history.append({"generation": len(self.history), "closed_loops": self.used,
-                             "generation_best": float(finite.max()),
-                             "best": self.best_value})  # fmt: skip
-        log.info("generation %d: %d closed loops, best %s = %.6g", len(self.history) - 1,
-                 self.used, self.scorer.name, self.best_value)  # fmt: skip
+        self.history.append(
+            {
+                "generation": len(self.history),
+                "closed_loops": self.used,
+                "generation_best": float(finite.max()),
+                "best": self.best_value,
+            }
+        )
+        log.info(
+            "generation %d: %d closed loops, best %s = %.6g",
+            len(self.history) - 1,
+            self.used,
+            self.scorer.name,
+            self.best_value,
+        )
         if violated.any():
             self.violated = True
             self.stopped = f"the requirement {self.scorer.until.text!r} was violated"
             return score, True
         if self.best_value == math.inf:
-            self.stopped = ("a run stopped (diverged), or never reached its time: nothing is "
-                            "worse")  # fmt: skip
+            self.stopped = "a run stopped (diverged), or never reached its time: nothing is worse"
             return score, True
         return score, False
 
     def result(self) -> FalsifyResult:
         return FalsifyResult(
-            objective=self.scorer.name, until=None if self.scorer.until is None else
-            self.scorer.until.text, worst={k: float(v) for k, v in self.best_point.items()},
-            worst_row=self.best_row, value=self.best_value, closed_loops=self.used,
-            budget=self.budget, seed=self.seed, method=self.method,
-            history=pd.DataFrame(self.history), stopped=self.stopped,
+            objective=self.scorer.name,
+            until=None if self.scorer.until is None else self.scorer.until.text,
+            worst={k: float(v) for k, v in self.best_point.items()},
+            worst_row=self.best_row,
+            value=self.best_value,
+            closed_loops=self.used,
+            budget=self.budget,
+            seed=self.seed,
+            method=self.method,
+            history=pd.DataFrame(self.history),
+            stopped=self.stopped,
             violated=None if self.scorer.until is None else self.violated,
-            space=self.space.describe(), notes=self.space.notes,
+            space=self.space.describe(),
+            notes=self.space.notes,
             model=model_description(self.model),
-        )  # fmt: skip
+        )
 
 
 def model_description(model) -> str:
@@ -215,10 +255,47 @@ def model_description(model) -> str:
     return describe() if callable(describe) else repr(model)
 
 
-def falsify(model, *, controller: str | None = None, objective: str | None = None,
-            until: str | None = None, budget: int = 600, seed: int = 0, cell: int = 0,
-            popsize: int | None = None, sigma0: float = 0.3,
-            tail: float = DEFAULT_TAIL) -> FalsifyResult:  # fmt: skip
+def check_falsify(
+    model,
+    *,
+    controller=None,
+    objective=None,
+    until=None,
+    budget=600,
+    seed=0,
+    cell=0,
+    popsize=None,
+    sigma0=0.3,
+    tail=DEFAULT_TAIL,
+):
+    """Every check of :func:`falsify`'s arguments, starting no engine (the command line calls it
+    before Taichi starts): (model, scorer, space, budget, seed, popsize), or a FomcInputError."""
+    model = _model(model, controller, cell)
+    budget, seed = _budget(budget), _seed(seed)
+    scorer = _Scorer(model, objective, until)
+    space = SearchSpace(model.laws, tail=tail)
+    if popsize is None:
+        popsize = max(8, 4 + int(3 * math.log(max(space.d, 2))))
+    if isinstance(popsize, bool) or not isinstance(popsize, int) or not 2 <= popsize <= budget:
+        raise FomcInputError("popsize", popsize, f"an integer in 2 .. budget = {budget}")
+    if not (isinstance(sigma0, float | int) and 0.0 < sigma0 <= 1.0):
+        raise FomcInputError("sigma0", sigma0, "a step in (0, 1] of the unit cube")
+    return model, scorer, space, budget, seed, popsize
+
+
+def falsify(
+    model,
+    *,
+    controller: str | None = None,
+    objective: str | None = None,
+    until: str | None = None,
+    budget: int = 600,
+    seed: int = 0,
+    cell: int = 0,
+    popsize: int | None = None,
+    sigma0: float = 0.3,
+    tail: float = DEFAULT_TAIL,
+) -> FalsifyResult:
     """Search ``model``'s uncertainty box for its worst scenario by CMA-ES (module docstring).
 
     ``model``: a :class:`fomc.Study`, a study file's path (then ``controller`` names the
@@ -231,26 +308,38 @@ def falsify(model, *, controller: str | None = None, objective: str | None = Non
     an unbounded law. A mistake raises :class:`~fomc.errors.FomcInputError` naming the argument."""
     import cma
 
-    model = _model(model, controller, cell)
-    budget, seed = _budget(budget), _seed(seed)
-    scorer = _Scorer(model, objective, until)
-    space = SearchSpace(model.laws, tail=tail)
+    model, scorer, space, budget, seed, popsize = check_falsify(
+        model,
+        controller=controller,
+        objective=objective,
+        until=until,
+        budget=budget,
+        seed=seed,
+        cell=cell,
+        popsize=popsize,
+        sigma0=sigma0,
+        tail=tail,
+    )
     d = space.d
-    if popsize is None:
-        popsize = max(8, 4 + int(3 * math.log(max(d, 2))))
-    if isinstance(popsize, bool) or not isinstance(popsize, int) or not 2 <= popsize <= budget:
-        raise FomcInputError("popsize", popsize, f"an integer in 2 .. budget = {budget}")
-    if not (isinstance(sigma0, float | int) and 0.0 < sigma0 <= 1.0):
-        raise FomcInputError("sigma0", sigma0, "a step in (0, 1] of the unit cube")
     search = _Search(model, space, scorer, budget, seed, "CMA-ES")
     generator = np.random.default_rng([seed, 0xFA15])
     start = generator.uniform(0.25, 0.75, size=max(d, 2))  # CMA needs 2 dimensions at least
     state = np.random.get_state()
     try:
-        strategy = cma.CMAEvolutionStrategy(start, float(sigma0), {
-            "bounds": [0.0, 1.0], "popsize": popsize, "seed": seed + 1, "verbose": -9,
-            "tolx": 1e-8, "tolfun": 0.0, "tolflatfitness": 10**6, "maxfevals": budget,
-        })  # fmt: skip
+        strategy = cma.CMAEvolutionStrategy(
+            start,
+            float(sigma0),
+            {
+                "bounds": [0.0, 1.0],
+                "popsize": popsize,
+                "seed": seed + 1,
+                "verbose": -9,
+                "tolx": 1e-8,
+                "tolfun": 0.0,
+                "tolflatfitness": 10**6,
+                "maxfevals": budget,
+            },
+        )
         while search.used + popsize <= budget:
             points = np.asarray(strategy.ask())
             score, stop = search.evaluate(points[:, :d])
@@ -266,9 +355,18 @@ def falsify(model, *, controller: str | None = None, objective: str | None = Non
     return search.result()
 
 
-def random_search(model, *, controller: str | None = None, objective: str | None = None,
-                  until: str | None = None, budget: int = 600, seed: int = 0, cell: int = 0,
-                  batch: int = 1000, tail: float = DEFAULT_TAIL) -> FalsifyResult:  # fmt: skip
+def random_search(
+    model,
+    *,
+    controller: str | None = None,
+    objective: str | None = None,
+    until: str | None = None,
+    budget: int = 600,
+    seed: int = 0,
+    cell: int = 0,
+    batch: int = 1000,
+    tail: float = DEFAULT_TAIL,
+) -> FalsifyResult:
     """``budget`` independent uniform points of the same cube as :func:`falsify`, in batches of
     ``batch``: the baseline a falsifier must beat with the same budget."""
     model = _model(model, controller, cell)
@@ -279,7 +377,7 @@ def random_search(model, *, controller: str | None = None, objective: str | None
     generator = np.random.default_rng([seed, 0x5A3D])
     points = generator.random((budget, space.d))  # drawn whole: the same points for any batch
     for start in range(0, budget, batch):
-        _, stop = search.evaluate(points[start:start + batch])
+        _, stop = search.evaluate(points[start : start + batch])
         if stop:
             break
     return search.result()

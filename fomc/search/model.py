@@ -23,10 +23,18 @@ from fomc.errors import FomcInputError
 #: The metrics of trajectories.parquet a search may maximise or a requirement may read: those
 #: of the vocabulary (:mod:`fomc.metrics`) that are numbers of a run.
 METRICS = (
-    "steady_state_error", "steady_state_error_max", "convergence_time", "periodicity_time",
-    "periodicity_error", "periodicity_error_max", "control_rms", "control_peak",
-    "control_steady_rms", "k_hat_final", "state_peak",
-)  # fmt: skip
+    "steady_state_error",
+    "steady_state_error_max",
+    "convergence_time",
+    "periodicity_time",
+    "periodicity_error",
+    "periodicity_error_max",
+    "control_rms",
+    "control_peak",
+    "control_steady_rms",
+    "k_hat_final",
+    "state_peak",
+)
 
 
 class StudyModel:
@@ -39,11 +47,15 @@ class StudyModel:
 
         if not isinstance(study, Study):
             if not isinstance(study, str | Path):
-                raise FomcInputError("study", type(study).__name__, "a fomc.Study or the path "
-                                     "of a study file")  # fmt: skip
+                raise FomcInputError(
+                    "study", type(study).__name__, "a fomc.Study or the path of a study file"
+                )
             study = load_study(study)
-        if isinstance(cell, bool) or not isinstance(cell, int | np.integer) or not (
-                0 <= cell < len(study.cells)):  # fmt: skip
+        if (
+            isinstance(cell, bool)
+            or not isinstance(cell, int | np.integer)
+            or not (0 <= cell < len(study.cells))
+        ):
             raise FomcInputError("cell", cell, f"a cell index in 0 .. {len(study.cells) - 1}")
         names = list(study.cells[cell].controllers)
         if not isinstance(controller, str) or controller not in names:
@@ -57,14 +69,18 @@ class StudyModel:
         self.closed_loops = 0
 
     def __repr__(self) -> str:
-        return (f"<StudyModel {self.study.name!r} cell {self.cell}, controller "
-                f"{self.controller!r}: {len(self.laws)} uncertain quantities>")  # fmt: skip
+        return (
+            f"<StudyModel {self.study.name!r} cell {self.cell}, controller "
+            f"{self.controller!r}: {len(self.laws)} uncertain quantities>"
+        )
 
     def describe(self) -> str:
         cell = self.source_study.cells[self.cell]
         where = ", ".join(f"{k} = {v}" for k, v in cell.coordinates.items())
-        return (f"study {self.study.name}, cell {self.cell}{f' ({where})' if where else ''}, "
-                f"controller {self.controller}")  # fmt: skip
+        return (
+            f"study {self.study.name}, cell {self.cell}{f' ({where})' if where else ''}, "
+            f"controller {self.controller}"
+        )
 
     def evaluate(self, design: pd.DataFrame) -> pd.DataFrame:
         """The rows of ``design``'s scenarios under the controller, in design order."""

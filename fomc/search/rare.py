@@ -85,26 +85,38 @@ class RareResult:
 
     def __repr__(self) -> str:
         low, high = self.interval
-        return (f"<RareResult ({self.method}) P({self.failure}) = {self.probability:.4g}, CoV "
-                f"{self.cov:.3g}, 95 % interval [{low:.3g}, {high:.3g}], {self.closed_loops} "
-                f"closed loops>")  # fmt: skip
+        return (
+            f"<RareResult ({self.method}) P({self.failure}) = {self.probability:.4g}, CoV "
+            f"{self.cov:.3g}, 95 % interval [{low:.3g}, {high:.3g}], {self.closed_loops} "
+            f"closed loops>"
+        )
 
     def to_dict(self) -> dict:
         def number(v):
             v = float(v)
-            return None if math.isnan(v) else (v if math.isfinite(v) else
-                                               ("inf" if v > 0 else "-inf"))  # fmt: skip
+            return (
+                None if math.isnan(v) else (v if math.isfinite(v) else ("inf" if v > 0 else "-inf"))
+            )
 
         return {
-            "method": self.method, "failure": self.failure, "model": self.model,
-            "probability": number(self.probability), "cov": number(self.cov),
-            "interval_95": [number(v) for v in self.interval], "failures": self.failures,
-            "closed_loops": self.closed_loops, "samples_per_level": self.samples_per_level,
-            "p0": self.p0, "seed": self.seed, "crude_equivalent": number(self.crude_equivalent),
-            "levels": [{k: number(v) if isinstance(v, float) else int(v) for k, v in row.items()}
-                       for row in self.levels.to_dict("records")],
+            "method": self.method,
+            "failure": self.failure,
+            "model": self.model,
+            "probability": number(self.probability),
+            "cov": number(self.cov),
+            "interval_95": [number(v) for v in self.interval],
+            "failures": self.failures,
+            "closed_loops": self.closed_loops,
+            "samples_per_level": self.samples_per_level,
+            "p0": self.p0,
+            "seed": self.seed,
+            "crude_equivalent": number(self.crude_equivalent),
+            "levels": [
+                {k: number(v) if isinstance(v, float) else int(v) for k, v in row.items()}
+                for row in self.levels.to_dict("records")
+            ],
             "notes": self.notes,
-        }  # fmt: skip
+        }
 
 
 def _lognormal_interval(p: float, cov: float) -> tuple[float, float]:
@@ -154,20 +166,60 @@ def _gamma(indicator: np.ndarray) -> float:
 def _check(n, p0, spread, max_levels):
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 10 <= n <= 10**7:
         raise FomcInputError("samples", n, "an integer in 10 .. 10^7 (scenarios per level)")
-    if not (isinstance(p0, float) and 0.0 < p0 <= 0.5) or abs(n * p0 - round(n * p0)) > 1e-9 \
-            or round(1 / p0) * round(n * p0) != n:  # fmt: skip
-        raise FomcInputError("p0", p0, "a level probability in (0, 0.5] with 1 / p0 and "
-                             "samples x p0 whole numbers (0.1, 0.2, 0.25, 0.5)")  # fmt: skip
+    if (
+        not (isinstance(p0, float) and 0.0 < p0 <= 0.5)
+        or abs(n * p0 - round(n * p0)) > 1e-9
+        or round(1 / p0) * round(n * p0) != n
+    ):
+        raise FomcInputError(
+            "p0",
+            p0,
+            "a level probability in (0, 0.5] with 1 / p0 and "
+            "samples x p0 whole numbers (0.1, 0.2, 0.25, 0.5)",
+        )
     if not (isinstance(spread, float | int) and 0.0 < spread <= 5.0):
         raise FomcInputError("spread", spread, "a proposal standard deviation in (0, 5]")
-    if isinstance(max_levels, bool) or not isinstance(max_levels, int) or not (
-            1 <= max_levels <= 50):  # fmt: skip
+    if (
+        isinstance(max_levels, bool)
+        or not isinstance(max_levels, int)
+        or not (1 <= max_levels <= 50)
+    ):
         raise FomcInputError("max_levels", max_levels, "an integer in 1 .. 50")
 
 
-def rare(model, *, failure: str, controller: str | None = None, cell: int = 0,
-         samples: int = 1000, p0: float = 0.1, seed: int = 0, spread: float = 1.0,
-         max_levels: int = 12) -> RareResult:  # fmt: skip
+def check_rare(
+    model,
+    *,
+    failure,
+    controller=None,
+    cell=0,
+    samples=1000,
+    p0=0.1,
+    seed=0,
+    spread=1.0,
+    max_levels=12,
+):
+    """Every check of :func:`rare`'s arguments, starting no engine: (model, expression, space,
+    seed), or a FomcInputError naming the argument."""
+    model = _model(model, controller, cell)
+    seed = _seed(seed)
+    _check(samples, p0, spread, max_levels)
+    expression = failure_expression.parse(failure, list(model.metrics), "failure")
+    return model, expression, SearchSpace(model.laws), seed
+
+
+def rare(
+    model,
+    *,
+    failure: str,
+    controller: str | None = None,
+    cell: int = 0,
+    samples: int = 1000,
+    p0: float = 0.1,
+    seed: int = 0,
+    spread: float = 1.0,
+    max_levels: int = 12,
+) -> RareResult:
     """The probability of ``failure`` (an expression of :mod:`fomc.search.failure`) under the
     laws of ``model`` (a :class:`fomc.Study` or a study file's path with ``controller`` and
     ``cell``, or a model object), by subset simulation (module docstring): ``samples`` scenarios
@@ -175,11 +227,17 @@ def rare(model, *, failure: str, controller: str | None = None, cell: int = 0,
     ``max_levels`` levels (P down to about p0^max_levels; fewer failures than that at the last
     level are counted as they are, and said). A mistake raises
     :class:`~fomc.errors.FomcInputError` naming the argument."""
-    model = _model(model, controller, cell)
-    seed = _seed(seed)
-    _check(samples, p0, spread, max_levels)
-    expression = failure_expression.parse(failure, list(model.metrics), "failure")
-    space = SearchSpace(model.laws)
+    model, expression, space, seed = check_rare(
+        model,
+        failure=failure,
+        controller=controller,
+        cell=cell,
+        samples=samples,
+        p0=p0,
+        seed=seed,
+        spread=spread,
+        max_levels=max_levels,
+    )
     evaluate = _Evaluator(model, space, expression)
     n, d = int(samples), space.d
     seeds_per_level = round(n * p0)
@@ -199,13 +257,23 @@ def rare(model, *, failure: str, controller: str | None = None, cell: int = 0,
             if p_last > 0:
                 delta2 += (1 - p_last) / (n * p_last) * (1 + gamma)
             probability *= p_last
-            levels.append({"level": level, "threshold": 0.0, "probability": p_last,
-                           "cov": math.sqrt((1 - p_last) / (n * p_last) * (1 + gamma))
-                           if p_last > 0 else math.inf, "gamma": gamma,
-                           "closed_loops": evaluate.used})  # fmt: skip
+            levels.append(
+                {
+                    "level": level,
+                    "threshold": 0.0,
+                    "probability": p_last,
+                    "cov": math.sqrt((1 - p_last) / (n * p_last) * (1 + gamma))
+                    if p_last > 0
+                    else math.inf,
+                    "gamma": gamma,
+                    "closed_loops": evaluate.used,
+                }
+            )
             if level == max_levels and failures < seeds_per_level:
-                notes.append(f"stopped at max_levels = {max_levels} with {failures} failures at "
-                             f"the last level: the estimate is that count, its CoV large")
+                notes.append(
+                    f"stopped at max_levels = {max_levels} with {failures} failures at "
+                    f"the last level: the estimate is that count, its CoV large"
+                )
             break
         order = np.argsort(-margin, kind="stable")
         threshold = float(margin[order[seeds_per_level - 1]])
@@ -215,15 +283,29 @@ def rare(model, *, failure: str, controller: str | None = None, cell: int = 0,
         # F_i = {margin >= threshold}: p0 of the scenarios, more where the chains' repeated
         # states tie at the threshold
         p_level = float(np.mean(margin >= threshold))
-        gamma = 0.0 if chains_indicator is None else _gamma(
-            (margin >= threshold).reshape(indicator_shape))  # fmt: skip
+        gamma = (
+            0.0
+            if chains_indicator is None
+            else _gamma((margin >= threshold).reshape(indicator_shape))
+        )
         delta2 += (1 - p_level) / (n * p_level) * (1 + gamma)
         probability *= p_level
-        levels.append({"level": level, "threshold": threshold, "probability": p_level,
-                       "cov": math.sqrt((1 - p_level) / (n * p_level) * (1 + gamma)),
-                       "gamma": gamma, "closed_loops": evaluate.used})  # fmt: skip
-        log.info("level %d: threshold %.6g of the margin, %d closed loops so far", level,
-                 threshold, evaluate.used)  # fmt: skip
+        levels.append(
+            {
+                "level": level,
+                "threshold": threshold,
+                "probability": p_level,
+                "cov": math.sqrt((1 - p_level) / (n * p_level) * (1 + gamma)),
+                "gamma": gamma,
+                "closed_loops": evaluate.used,
+            }
+        )
+        log.info(
+            "level %d: threshold %.6g of the margin, %d closed loops so far",
+            level,
+            threshold,
+            evaluate.used,
+        )
         # the chains: seeds_per_level of them, length 1 / p0, advanced together
         current_z = z[order[:seeds_per_level]].copy()
         current_m = margin[order[:seeds_per_level]].copy()
@@ -250,26 +332,44 @@ def rare(model, *, failure: str, controller: str | None = None, cell: int = 0,
         indicator_shape = (seeds_per_level, length)
     cov = math.sqrt(delta2) if probability > 0 else math.inf
     return RareResult(
-        failure=expression.text, method="subset simulation", probability=probability, cov=cov,
-        interval=_lognormal_interval(probability, cov), levels=pd.DataFrame(levels),
-        failures=int(holds.sum()), closed_loops=evaluate.used, seed=seed, samples_per_level=n,
-        p0=p0, notes=notes, model=model_description(model),
-    )  # fmt: skip
+        failure=expression.text,
+        method="subset simulation",
+        probability=probability,
+        cov=cov,
+        interval=_lognormal_interval(probability, cov),
+        levels=pd.DataFrame(levels),
+        failures=int(holds.sum()),
+        closed_loops=evaluate.used,
+        seed=seed,
+        samples_per_level=n,
+        p0=p0,
+        notes=notes,
+        model=model_description(model),
+    )
 
 
 def _fallback(model, evaluate, expression, n, seed, notes, level) -> RareResult:
-    notes.append(f"the failure's margin cannot rank the scenarios at level {level} (too few "
-                 "distinct values): no intermediate level can be set; crude Monte Carlo "
-                 f"of {10 * n} scenarios instead")  # fmt: skip
+    notes.append(
+        f"the failure's margin cannot rank the scenarios at level {level} (too few "
+        "distinct values): no intermediate level can be set; crude Monte Carlo "
+        f"of {10 * n} scenarios instead"
+    )
     result = crude_monte_carlo(model, failure=expression.text, samples=10 * n, seed=seed)
     result.notes = notes + result.notes
     result.closed_loops += evaluate.used
     return result
 
 
-def crude_monte_carlo(model, *, failure: str, controller: str | None = None, cell: int = 0,
-                      samples: int = 10_000, seed: int = 0,
-                      batch: int = 2000) -> RareResult:  # fmt: skip
+def crude_monte_carlo(
+    model,
+    *,
+    failure: str,
+    controller: str | None = None,
+    cell: int = 0,
+    samples: int = 10_000,
+    seed: int = 0,
+    batch: int = 2000,
+) -> RareResult:
     """The share of ``samples`` independent scenarios (drawn from the model's laws in
     standard-normal space, as :func:`rare` draws them) in which ``failure`` holds, its CoV
     sqrt((1 - P) / (n P)) and its Wilson 95 % interval; evaluated in batches of ``batch``, drawn
@@ -283,18 +383,42 @@ def crude_monte_carlo(model, *, failure: str, controller: str | None = None, cel
     z = np.random.default_rng([seed, 0xC0DE]).standard_normal((samples, space.d))
     failures = 0
     for start in range(0, samples, batch):
-        _, holds = evaluate(z[start:start + batch])
+        _, holds = evaluate(z[start : start + batch])
         failures += int(holds.sum())
     p = failures / samples
     cov = math.sqrt((1 - p) / (samples * p)) if p > 0 else math.inf
-    levels = pd.DataFrame([{"level": 0, "threshold": 0.0, "probability": p, "cov": cov,
-                            "gamma": 0.0, "closed_loops": evaluate.used}])  # fmt: skip
+    levels = pd.DataFrame(
+        [
+            {
+                "level": 0,
+                "threshold": 0.0,
+                "probability": p,
+                "cov": cov,
+                "gamma": 0.0,
+                "closed_loops": evaluate.used,
+            }
+        ]
+    )
     upper = _wilson(0, samples)[1]
-    notes = [] if failures else [f"no failure in {samples} scenarios: P < {upper:.3g} (the "
-                                 "Wilson interval's upper end)"]  # fmt: skip
+    notes = (
+        []
+        if failures
+        else [
+            f"no failure in {samples} scenarios: P < {upper:.3g} (the Wilson interval's upper end)"
+        ]
+    )
     return RareResult(
-        failure=expression.text, method="crude Monte Carlo", probability=p, cov=cov,
-        interval=_wilson(failures, samples), levels=levels, failures=failures,
-        closed_loops=evaluate.used, seed=seed, samples_per_level=samples, p0=1.0, notes=notes,
+        failure=expression.text,
+        method="crude Monte Carlo",
+        probability=p,
+        cov=cov,
+        interval=_wilson(failures, samples),
+        levels=levels,
+        failures=failures,
+        closed_loops=evaluate.used,
+        seed=seed,
+        samples_per_level=samples,
+        p0=1.0,
+        notes=notes,
         model=model_description(model),
-    )  # fmt: skip
+    )

@@ -65,8 +65,11 @@ class SearchSpace:
                 low, high = (float(v) for v in law.ppf(np.array([tail, 1.0 - tail])))
             dims.append(Dimension(name, law, mode, float(low), float(high), float(tail)))
         if not dims:
-            raise FomcInputError("study", "no uncertain quantity", "a study that draws at least "
-                                 "one quantity from a law (its [uncertainty])")  # fmt: skip
+            raise FomcInputError(
+                "study",
+                "no uncertain quantity",
+                "a study that draws at least one quantity from a law (its [uncertainty])",
+            )
         self.dims = tuple(dims)
         self.tail = float(tail)
 
@@ -81,9 +84,12 @@ class SearchSpace:
     @property
     def notes(self) -> list[str]:
         """Sentences on the quantities searched in probability space."""
-        return [f"{d.name}: its law ({d.law.kind}) is unbounded, so it is searched within its "
-                f"quantiles {self.tail:g} and {1 - self.tail:g}, [{d.low:.6g}, {d.high:.6g}]"
-                for d in self.dims if d.mode == "probability"]  # fmt: skip
+        return [
+            f"{d.name}: its law ({d.law.kind}) is unbounded, so it is searched within its "
+            f"quantiles {self.tail:g} and {1 - self.tail:g}, [{d.low:.6g}, {d.high:.6g}]"
+            for d in self.dims
+            if d.mode == "probability"
+        ]
 
     def from_unit(self, u) -> pd.DataFrame:
         """Points of the unit cube, shape (n, d), as a design table (a column per quantity)."""
@@ -98,5 +104,13 @@ class SearchSpace:
         return pd.DataFrame({d.name: d.law.ppf(ndtr(z[:, j])) for j, d in enumerate(self.dims)})
 
     def describe(self) -> list[dict]:
-        return [{"quantity": d.name, "law": d.law.kind, "searched": d.mode, "low": d.low,
-                 "high": d.high} for d in self.dims]  # fmt: skip
+        return [
+            {
+                "quantity": d.name,
+                "law": d.law.kind,
+                "searched": d.mode,
+                "low": d.low,
+                "high": d.high,
+            }
+            for d in self.dims
+        ]

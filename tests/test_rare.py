@@ -51,8 +51,14 @@ class RelaxationModel:
 
     def evaluate(self, design: pd.DataFrame) -> pd.DataFrame:
         rate = design["lambda"].to_numpy()
-        solution = solve(get_problem("relaxation"), np.full((len(rate), 1), Y0), rate[:, None],
-                         alpha=ALPHA, dt=DT, t_end=T1)  # fmt: skip
+        solution = solve(
+            get_problem("relaxation"),
+            np.full((len(rate), 1), Y0),
+            rate[:, None],
+            alpha=ALPHA,
+            dt=DT,
+            t_end=T1,
+        )
         self.closed_loops += len(rate)
         self.launches += 1
         status = np.where(np.asarray(solution.status) == 0, "OK", "STOPPED")
@@ -113,8 +119,7 @@ def test_crude_monte_carlo_agrees_where_it_can():
 
     y = float(np.real(mittag_leffler(np.array([-0.5 * T1**ALPHA + 0j]), ALPHA, 1.0)[0]))
     exact = float(ndtr(-2.0))
-    crude = crude_monte_carlo(RelaxationModel(), failure=f"y_end > {y:.17g}", samples=20000,
-                              seed=2)  # fmt: skip
+    crude = crude_monte_carlo(RelaxationModel(), failure=f"y_end > {y:.17g}", samples=20000, seed=2)
     subset = rare(RelaxationModel(), failure=f"y_end > {y:.17g}", samples=1000, seed=2)
     assert crude.interval[0] <= exact <= crude.interval[1]
     assert abs(subset.probability - exact) <= 3 * subset.cov * exact

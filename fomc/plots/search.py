@@ -21,6 +21,12 @@ import numpy as np  # noqa: E402
 from fomc.io.json_output import write_atomic  # noqa: E402
 
 
+def _title(ax, text: str) -> None:
+    import textwrap
+
+    ax.set_title("\n".join(textwrap.wrap(text, 90)), fontsize=8)
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     out = write_atomic(Path(path), lambda temporary: fig.savefig(temporary, dpi=110, format="png"))
@@ -51,7 +57,7 @@ def plot_convergence(
     ax.set_ylabel(objective)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
+    _title(ax, title)
     return _save(fig, path)
 
 
@@ -107,5 +113,5 @@ def plot_levels(levels, path: Path, *, title: str, crude=None) -> Path:
     ax.set_ylabel("probability")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
+    _title(ax, title)
     return _save(fig, path)

@@ -322,3 +322,17 @@ def test_a_missing_study_file_is_one_line(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and err.startswith("fomc: error: study file")
+
+
+if __name__ == "__main__":  # the README's figures: python tests/test_falsify.py
+    w_star, x_star = _exact_maximum()
+    print(f"exact maximum {x_star:.6g} at w = {w_star:.6g}, c = 0.2")
+    for seed in range(5):
+        found = falsify(OscillatorModel(), objective="amplitude", budget=BUDGET, seed=seed)
+        baseline = random_search(OscillatorModel(), objective="amplitude", budget=BUDGET,
+                                 seed=seed)  # fmt: skip
+        print(
+            f"seed {seed}: CMA-ES {found.value:.6g} at w = {found.worst['w']:.6g}, c = "
+            f"{found.worst['c']:.4g} ({found.closed_loops} closed loops); random sampling "
+            f"{baseline.value:.6g} ({baseline.closed_loops})"
+        )

@@ -139,3 +139,20 @@ def test_a_stopped_run_is_a_failure_not_a_crash():
     result = rare(Diverging(), failure="y_end > 1e9", samples=500, p0=0.1, seed=1)
     exact = float(ndtr((-0.1 - MU) / SIGMA))  # the diverged runs are exactly the failures
     assert result.interval[0] <= exact <= result.interval[1]
+
+
+if __name__ == "__main__":  # the README's figures: python tests/test_rare.py
+    failure = f"y_end > {_y_crit():.17g}"
+    results = [rare(RelaxationModel(), failure=failure, samples=SAMPLES, seed=s)
+               for s in range(REPETITIONS)]  # fmt: skip
+    p = np.array([r.probability for r in results])
+    cov = np.array([r.cov for r in results])
+    loops = np.mean([r.closed_loops for r in results])
+    crude = np.mean((1 - EXACT) / (EXACT * cov**2))
+    inside = int(np.sum(np.abs(p - EXACT) <= 2 * cov * EXACT))
+    print(
+        f"exact P_f = {EXACT:.4g}; {inside} of {REPETITIONS} estimates within two CoVs; "
+        f"mean estimate {p.mean():.4g}, spread of the estimates (CoV) {p.std() / p.mean():.3g},"
+        f" mean stated CoV {cov.mean():.3g}; {loops:.0f} closed loops on average, crude Monte "
+        f"Carlo {crude:.3g} for the same CoV ({crude / loops:.0f} times as many)"
+    )

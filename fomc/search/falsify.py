@@ -205,7 +205,9 @@ class _Search:
         if better:
             self.best_value = float(finite[best])
             self.best_point = design.iloc[best].to_dict()
-            self.best_row = rows.iloc[best].to_dict()
+            # the row's place in its generation says nothing: its scenario is ``worst``
+            row = rows.iloc[best].to_dict()
+            self.best_row = {k: v for k, v in row.items() if k not in ("cell", "trajectory")}
         self.history.append(
             {
                 "generation": len(self.history),

@@ -141,6 +141,29 @@ def test_a_stopped_run_is_a_failure_not_a_crash():
     assert result.interval[0] <= exact <= result.interval[1]
 
 
+def test_the_command_writes_the_estimate_and_its_cross_check(tmp_path, capsys):
+    import json
+
+    from test_falsify import SMALL_STUDY
+
+    from fomc.cli import main
+
+    study = tmp_path / "small.toml"
+    study.write_text(SMALL_STUDY.replace("CHUNK", "50"))
+    out = tmp_path / "rare"
+    status = main(["rare", str(study), "--controller", "linear", "--failure",
+                   "steady_state_error > 0.05 or diverged", "--samples", "20", "--p0", "0.5",
+                   "--max-levels", "3", "--crude", "20", "--seed", "1", "--out", str(out),
+                   "--quiet"])  # fmt: skip
+    assert status == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["method"] == "subset simulation"
+    assert 0 < result["closed_loops"] <= 20 + 3 * 10
+    assert result["crude_monte_carlo"]["closed_loops"] == 20
+    assert (out / "levels.csv").is_file() and (out / "levels.png").is_file()
+    assert "P = " in capsys.readouterr().out
+
+
 if __name__ == "__main__":  # the README's figures: python tests/test_rare.py
     failure = f"y_end > {_y_crit():.17g}"
     results = [rare(RelaxationModel(), failure=failure, samples=SAMPLES, seed=s)

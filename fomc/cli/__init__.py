@@ -1,7 +1,7 @@
 """The ``fomc`` command line: its entry point. Each command's options, checks and run are in its
 own module (:mod:`fomc.cli.apps`: example, bench; :mod:`fomc.cli.simulate`: simulate, upo;
 :mod:`fomc.cli.chaos`; :mod:`fomc.cli.study`: validate, run, report, regress;
-:mod:`fomc.cli.schema`: schema, new), which wire files
+:mod:`fomc.cli.schema`: schema, new; :mod:`fomc.cli.search`: falsify, rare), which wire files
 and options to the library, nothing more."""
 
 from __future__ import annotations
@@ -18,13 +18,14 @@ from fomc.errors import FomcInputError
 #: arguments are checked (by :func:`main`, between a command's prepare and its run; by regress
 #: itself, once its study and golden file are: it always runs the study). validate and report
 #: run no kernel, nor do schema and new: they take no ``--arch`` and never start Taichi.
-KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos"})
+KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos",
+                             "falsify", "rare"})  # fmt: skip
 #: Commands that run no kernel: no ``--arch``, no Taichi runtime.
 PLAIN_COMMANDS = frozenset({"validate", "report", "schema", "new"})
 
 
 def _parser() -> argparse.ArgumentParser:
-    from fomc.cli import apps, chaos, schema, simulate, study
+    from fomc.cli import apps, chaos, schema, search, simulate, study
 
     parser = Parser(
         prog="fomc",
@@ -40,6 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     chaos.configure_parser(commands)
     study.configure(commands)
     schema.configure(commands)
+    search.configure(commands)
     for name, command in commands.choices.items():
         if name in KERNEL_COMMANDS:
             command.add_argument(
@@ -99,7 +101,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from fomc.cli import apps, chaos, schema, simulate, study
+    from fomc.cli import apps, chaos, schema, search, simulate, study
 
     # the kernel commands check every argument and claim their output folder first (no Taichi,
     # nothing written), then start the engine and run
@@ -110,6 +112,8 @@ def _command(args: argparse.Namespace) -> int:
         "upo": simulate.prepare_upo,
         "chaos": chaos.prepare_command,
         "run": study.prepare_run,
+        "falsify": search.prepare_falsify,
+        "rare": search.prepare_rare,
     }
     if args.command in prepared:
         run = prepared[args.command](args)

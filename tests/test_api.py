@@ -33,7 +33,17 @@ def _scratch_runs() -> set[str]:
 
 
 @pytest.fixture(scope="module")
-def in_memory():
+def private_tmp(tmp_path_factory):
+    """A temporary folder of this module's own as tempfile's default: the scratch folders a run
+    held in memory makes are counted there, not among other processes' in the shared /tmp."""
+    saved = tempfile.tempdir
+    tempfile.tempdir = str(tmp_path_factory.mktemp("scratch"))
+    yield tempfile.tempdir
+    tempfile.tempdir = saved
+
+
+@pytest.fixture(scope="module")
+def in_memory(private_tmp):
     """SMALL run with out=None, and the temporary folders that existed before it."""
     before = _scratch_runs()
     return fomc.run(fomc.Study.from_dict(SMALL)), before
@@ -46,7 +56,7 @@ def stored(tmp_path_factory):
     return out
 
 
-def test_the_readme_example_runs_as_it_is(tmp_path, monkeypatch, capsys):
+def test_the_readme_example_runs_as_it_is(tmp_path, monkeypatch, capsys, private_tmp):
     text = (ROOT / "README.md").read_text()
     marker = "<!-- tests/test_api.py runs the next code block as it is -->"
     code = re.search(r"```python\n(.*?)```", text[text.index(marker):], re.S).group(1)

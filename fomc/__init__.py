@@ -11,8 +11,9 @@ that ``import fomc`` stays cheap and starts no Taichi):
 - studies: :func:`load_study`, :class:`Study` (``Study.from_dict``, ``study.with_values``),
   :func:`run` -> :class:`Results` (``.table``, ``.summary``, ``.report(path)``),
   :func:`load_results`, :func:`evaluate` (a design matrix of your own, one row per scenario, in
-  the batched engine); :func:`study_from_mapping` and :func:`run_study` (the store's runner
-  underneath);
+  the batched engine), :func:`sensitivity` -> :class:`Sensitivity` (Sobol' and Morris indices
+  of the uncertain quantities, per controller and metric); :func:`study_from_mapping` and
+  :func:`run_study` (the store's runner underneath);
 - errors: :class:`FomcInputError` (every user error names its field and the allowed range).
 
 fomc prints nothing: its messages and progress go to the ``fomc`` logger (INFO), silent until
@@ -53,6 +54,8 @@ _WHERE = {
     "load_results": "fomc.api",
     "run_study": "fomc.study.run",
     "evaluate": "fomc.study.evaluate",
+    "sensitivity": "fomc.api",
+    "Sensitivity": "fomc.study.sensitivity",
     "FomcInputError": "fomc.errors",
 }
 

@@ -38,7 +38,7 @@ from typing import Any
 from fomc.errors import FomcInputError
 from fomc.study.config import Study, load_study, study_from_mapping
 
-__all__ = ["Results", "load_results", "run", "write_report"]
+__all__ = ["Results", "load_results", "run", "sensitivity", "write_report"]
 
 #: Cells the repr of :class:`Results` lists (the rest are counted).
 REPR_CELLS = 12
@@ -285,3 +285,27 @@ def _write_report_locked(store: Path, **options) -> list[Path]:
     written = build(store, **options)
     record_report(store, [p for p in written if p.is_file() and before.get(p) != state(p)])
     return written
+
+
+def sensitivity(study: Study | str | os.PathLike | Mapping, out: str | os.PathLike | None = None,
+                **options):  # fmt: skip
+    """Sobol' and Morris indices of ``study``'s uncertain quantities, per controller and metric
+    (:func:`fomc.study.sensitivity.sensitivity`: ``options`` n, metrics, quantities,
+    controllers, morris, levels, resamples, confidence, seed over the study file's
+    ``[analysis.sensitivity]``), a :class:`~fomc.study.sensitivity.Sensitivity`; with ``out``,
+    its folder too (sensitivity.csv, morris.csv, figures, report.md / report.html: ``fomc
+    sensitivity --out``'s; checked before anything runs)."""
+    from fomc.engine.runtime import ensure_runtime
+    from fomc.io.output_folder import claim
+    from fomc.report.sensitivity import COMMAND, write
+    from fomc.study.sensitivity import analyse, closed_loop_model, settings_for
+
+    study = _as_study(study)
+    settings = settings_for(study, options)
+    folder = claim(Path(out), COMMAND) if out is not None else None
+    ensure_runtime(None)
+    seed = study.seed if settings.seed is None else settings.seed
+    result = analyse(closed_loop_model(study, settings), settings, seed)
+    if folder is not None:
+        write(result, folder)
+    return result

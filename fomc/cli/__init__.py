@@ -17,11 +17,12 @@ from fomc.errors import FomcInputError
 #: arguments are checked (by :func:`main`, between a command's prepare and its run; by regress
 #: itself, once its study and golden file are: it always runs the study). validate and report
 #: run no kernel: they take no ``--arch`` and never start Taichi.
-KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos"})
+KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos",
+                             "sensitivity"})
 
 
 def _parser() -> argparse.ArgumentParser:
-    from fomc.cli import apps, chaos, simulate, study
+    from fomc.cli import apps, chaos, sensitivity, simulate, study
 
     parser = Parser(
         prog="fomc",
@@ -36,6 +37,7 @@ def _parser() -> argparse.ArgumentParser:
     simulate.configure(commands)
     chaos.configure_parser(commands)
     study.configure(commands)
+    sensitivity.configure(commands)
     for name, command in commands.choices.items():
         if name in KERNEL_COMMANDS:
             command.add_argument(
@@ -90,7 +92,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from fomc.cli import apps, chaos, simulate, study
+    from fomc.cli import apps, chaos, sensitivity, simulate, study
 
     # the kernel commands check every argument and claim their output folder first (no Taichi,
     # nothing written), then start the engine and run
@@ -101,6 +103,7 @@ def _command(args: argparse.Namespace) -> int:
         "upo": simulate.prepare_upo,
         "chaos": chaos.prepare_command,
         "run": study.prepare_run,
+        "sensitivity": sensitivity.prepare,
     }
     if args.command in prepared:
         run = prepared[args.command](args)

@@ -68,9 +68,10 @@ from fomc.validate import (  # noqa: F401  (the shared bounds, also read as conf
 
 #: The layout version of :meth:`Study.resolved` (for manifests): raise it when a key changes.
 RESOLVED_FORMAT = 2
-TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", "engine", "sweep")
+TOP_LEVEL = ("study", "plant", "time", "uncertainty", "controllers", "metrics", "engine", "sweep",
+             "analysis")  # analysis: fomc.study.sensitivity_settings (not part of the digest)
 #: Tables that apply to the whole study: a sweep cannot vary them per cell.
-STUDY_WIDE = ("study", "engine", "sweep")
+STUDY_WIDE = ("study", "engine", "sweep", "analysis")
 #: The most cells a sweep may have: each cell is validated (and later searched for orbits) on
 #: its own; 1000 cells validate in well under a second.
 MAX_CELLS = 1000
@@ -863,6 +864,10 @@ def study_from_mapping(data: Any) -> Study:
     if not errors:
         series = len(set(range(min(samples, trajectories))) | set(keep))
         errors = _size_errors(cells, trajectories, chunk, memory, series, sample_every)
+    if not errors and "analysis" in data:
+        from fomc.study.sensitivity_settings import check_analysis
+
+        errors = check_analysis(data["analysis"], cells)
     if errors:
         raise StudyErrors(errors)
     return Study(

@@ -99,8 +99,8 @@ def _rows(**columns):
 def test_never_converged_runs_enter_at_the_horizon_and_stopped_runs_at_the_worst_value():
     rows = _rows(status=["OK", "OK", "OK", "OUT_OF_BOUNDS"])
     times, stopped, censored = metric_values(rows, "convergence_time", 100.0, 25.0)
-    # each never-converged run at t_end - its own switch-on: above every observed time
-    assert times.tolist() == [3.0, 80.0, 90.0, 90.0]
+    # every never-converged run at t_end - the earliest switch-on: one value, above every time
+    assert times.tolist() == [3.0, 90.0, 90.0, 90.0]
     assert stopped.tolist() == [False, False, False, True] and censored.sum() == 3
     effort, _, censored = metric_values(rows, "control_rms", 100.0, 25.0)
     assert np.allclose(effort, [-1.0, 0.0, 1.0, 1.0]) and censored.tolist() == [0, 0, 0, 1]
@@ -128,6 +128,7 @@ def test_a_metric_that_does_not_vary_has_no_index_and_is_reported():
     assert result.sobol["ST"].isna().all() and len(result.sobol) == 2
     outcome = result.outcomes.iloc[0]
     assert not outcome["varies"] and outcome["stopped"] == outcome["censored"] == 256 // 7 + 1
+    assert outcome["reason"] == "every run has the value 0"
 
 
 def test_the_design_follows_each_quantitys_law():

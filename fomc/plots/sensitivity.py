@@ -41,7 +41,7 @@ def indices(table: pd.DataFrame, metric: str, path: Path, *, title: str, words: 
                           xerr=np.vstack([low, high]), ecolor="k", capsize=2,
                           label="first order S1" if name == "S1" else "total ST")  # fmt: skip
             axis.axvline(0.0, color="k", lw=0.6)
-            axis.legend(loc="lower right", fontsize=7)
+            axis.legend(loc="best", fontsize=7, framealpha=0.8)
         else:
             text = (notes or {}).get(controller, "no index: the metric does not vary")
             axis.text(0.5, 0.5, text, ha="center", va="center", wrap=True, fontsize=8,

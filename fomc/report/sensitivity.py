@@ -103,9 +103,8 @@ def metric_sentences(result: Sensitivity, controller: str, metric: str) -> list[
         int(outcome["censored"])  # fmt: skip
     out = []
     if not bool(outcome["varies"]):
-        out.append(f"{controller}'s {metric} does not vary over the design (every Sobol' run: "
-                   f"{outcome['mean']:.4g}), so it has no index: no quantity moves it within "
-                   "these laws.")  # fmt: skip
+        out.append(f"{controller}'s {metric} has no index: {outcome['reason']} (over the "
+                   f"{runs} Sobol' runs), so no quantity moves it within these laws.")
     else:
         ranked = rows.sort_values("ST", ascending=False)
         top = ranked.iloc[0]
@@ -135,9 +134,15 @@ def metric_sentences(result: Sensitivity, controller: str, metric: str) -> list[
         else:
             check += "ST >= S1 for every quantity within the intervals."
         out.append(check)
+        if st_sum > 2 and s1_sum < 0.5:
+            out.append(f"Interactions dominate: no quantity decides {metric} alone (first-order "
+                       f"sum {s1_sum:.2f}) while the total indices add up to {st_sum:.2f}: each "
+                       "quantity acts through the others, as in a function sensitive to all of "
+                       "them at once (which end state a chaotic transient settles on).")
     if metric in ("convergence_time", "periodicity_time") and censored:
         out.append(f"{_share(censored, runs)} runs never reached it and enter at the horizon "
-                   f"(t_end - t_on){f', {stopped} of them stopped' if stopped else ''}.")
+                   f"(t_end - the earliest t_on){f', {stopped} of them stopped' if stopped else ''}"
+                   ".")
     elif metric == "converged" and stopped:
         out.append(f"{_share(stopped, runs)} runs stopped and enter as not converged.")
     elif stopped or censored:

@@ -29,9 +29,11 @@ How the metrics enter (:data:`fomc.study.sensitivity_settings.METRICS`): ``conve
 scale (both span decades: on a linear scale the few runs far from the orbit, or with a large
 control, would carry all the variance and the intervals would be useless); the times
 ``convergence_time`` and ``periodicity_time`` censored at the horizon: a run that never converged
-enters at t_end - t_on (its own switch-on t_on), the largest time after switch-on a run can show;
-a converged run's time is at most t_end - t_on - steady window, so the censored value sits above
-every observed one and keeps their order (never is later than any time seen). Sobol' estimators
+enters at t_end - t_on, the longest time after switch-on a run of the design can show (t_on the
+earliest switch-on of the design where control_on is uncertain: one value for every "never", so
+that a run switched on later does not look faster for having had less time); a converged run's
+time is at most t_end - its t_on - steady window, so the censored value sits above every
+observed one and keeps their order (never is later than any time seen). Sobol' estimators
 need a value at every design point (the A, B and A_B^j matrices are paired row by row: dropping
 one run breaks the estimate of every index that uses its row), and an infinite time has no
 variance, so the horizon, a lower bound of the true time, stands in: the index then measures
@@ -186,13 +188,18 @@ def analyse(model: Model, settings: SensitivitySettings, seed: int) -> Sensitivi
             key = (group, metric)
             values = np.asarray(response.values[key], dtype=np.float64)
             y, y_morris = values[:split], values[split:]
-            varies = bool(np.ptp(y) > 0) if len(y) else False
             stopped = np.asarray(response.stopped[key], dtype=bool)
             censored = np.asarray(response.censored[key], dtype=bool)
+            varies = bool(np.ptp(y) > 0) if len(y) else False
+            if censored[:split].all():
+                varies, reason = False, "every run entered at a censored or stand-in value"
+            else:
+                reason = "" if varies else f"every run has the value {y[0]:.6g}"
             counts = {"stopped": int(stopped[:split].sum()),
                       "censored": int(censored[:split].sum())}  # fmt: skip
             outcome_rows.append({
-                "controller": group, "metric": metric, "varies": varies, "runs": split, **counts,
+                "controller": group, "metric": metric, "varies": varies, "reason": reason,
+                "runs": split, **counts,
                 "morris_runs": len(values) - split,
                 "morris_stopped": int(stopped[split:].sum()),
                 "morris_censored": int(censored[split:].sum()),
@@ -252,7 +259,7 @@ def metric_values(rows: pd.DataFrame, metric: str, t_end: float,
     if metric in ("convergence_time", "periodicity_time"):
         switch_on = rows["control_on"].to_numpy(dtype=np.float64) if "control_on" in rows \
             else np.full(len(rows), control_on)  # fmt: skip
-        values = np.where(missing, t_end - switch_on, raw)
+        values = np.where(missing, t_end - switch_on.min(), raw)
     else:  # errors and control effort, on a log10 scale; a missing value: the worst finished
         logged = np.log10(np.maximum(np.where(missing, 1.0, raw), FLOOR))
         worst = float(logged[~missing].max()) if (~missing).any() else 0.0

@@ -40,9 +40,9 @@ METRICS = {
     "steady_state_error_max": "log10 of the maximum tracking error over the steady window (as "
                               "steady_state_error)",
     "convergence_time": "seconds after switch-on; a run that never converged enters at t_end - "
-                        "t_on, the horizon (censored)",
+                        "t_on, the horizon (censored; t_on the design's earliest switch-on)",
     "periodicity_time": "seconds after switch-on until the motion is T-periodic; never: t_end - "
-                        "t_on (censored)",
+                        "t_on (censored, as convergence_time)",
     "control_rms": "log10 of the control effort, the RMS of u after switch-on; a run that "
                    "stopped enters at the largest value of the runs that finished",
     "control_peak": "log10 of the maximum of |u| after switch-on (as control_rms)",

@@ -10,18 +10,20 @@
 # reports/paper/ is written by reports/paper/run.sh (fomc simulate / upo / chaos with --out).
 # Review the diff and commit it on purpose. Time on the 2-core development machine: about
 # 10 minutes for the studies (duffing_robustness 163 s, gyro_robustness 179 s, duffing_parameters
-# about 100 s) plus the paper's.
+# about 100 s, duffing_sensitivity about 220 s) plus the paper's.
 # FOMC: the fomc command (default .venv/bin/fomc).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 fomc=${FOMC:-.venv/bin/fomc}
 # the studies whose reports ship (README, "Studies that ship"); duffing_10k is a timing study
 names=(quickstart paper_duffing paper_gyro alpha_sweep duffing_robustness gyro_robustness
-       duffing_parameters paper)
+       duffing_parameters duffing_sensitivity paper)
 if [ "$#" -gt 0 ]; then names=("$@"); fi
 for name in "${names[@]}"; do
     if [ "$name" = paper ]; then
         FOMC="$fomc" bash reports/paper/run.sh
+    elif [ "$name" = duffing_sensitivity ]; then  # a sensitivity analysis (its own folder marker)
+        $fomc sensitivity "studies/$name.toml" --out "reports/$name" --quiet
     else
         $fomc run "studies/$name.toml" --out "reports/$name" --force --quiet
     fi

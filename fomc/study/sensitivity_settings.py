@@ -151,10 +151,11 @@ def parse(data: Any, prefix: str = "", base: SensitivitySettings | None = None
 
 
 def check_names(settings: SensitivitySettings, drawn: list[str], controllers: list[str],
-                prefix: str = "") -> None:  # fmt: skip
+                prefix: str = "", require_drawn: bool = True) -> None:  # fmt: skip
     """Whether the quantities and controllers named exist in the study (``drawn``: the
-    quantities it draws from a law, in order); a FomcInputError naming the field otherwise."""
-    if not drawn:
+    quantities it draws from a law, in order) and, with ``require_drawn``, whether it draws
+    any; a FomcInputError naming the field otherwise."""
+    if not drawn and (require_drawn or settings.quantities):
         raise FomcInputError(f"{prefix}quantities" if settings.quantities else "uncertainty",
                              "no quantity drawn from a law", "at least one uncertain quantity "
                              "(a law in [uncertainty.quantities]): a study whose scenarios are "
@@ -184,7 +185,9 @@ def check_analysis(data: Any, cells) -> list[FomcInputError]:
             settings = parse(value, f"{prefix}{key}.")
             cell = cells[0]
             drawn = [q.name for q, _ in cell.uncertainty.drawn]
-            check_names(settings, drawn, list(cell.controllers), f"{prefix}{key}.")
+            # a study without laws still runs (fomc run); fomc sensitivity refuses it
+            check_names(settings, drawn, list(cell.controllers), f"{prefix}{key}.",
+                        require_drawn=False)  # fmt: skip
         except FomcInputError as error:
             errors.append(error)
     return errors

@@ -11,8 +11,9 @@ that ``import fomc`` stays cheap and starts no Taichi):
 - studies: :func:`load_study`, :class:`Study` (``Study.from_dict``, ``study.with_values``),
   :func:`run` -> :class:`Results` (``.table``, ``.summary``, ``.report(path)``),
   :func:`load_results`, :func:`evaluate` (a design matrix of your own, one row per scenario, in
-  the batched engine); :func:`study_from_mapping` and :func:`run_study` (the store's runner
-  underneath);
+  the batched engine), :func:`sensitivity` -> :class:`Sensitivity` (Sobol' and Morris indices
+  of the uncertain quantities, per controller and metric); :func:`study_from_mapping` and
+  :func:`run_study` (the store's runner underneath);
 - beyond sampling: :func:`falsify` (the worst case in the uncertainty box, by CMA-ES) and
   :func:`rare` (a small failure probability, by subset simulation; :func:`crude_monte_carlo`
   the cross-check);
@@ -59,6 +60,8 @@ _WHERE = {
     "falsify": "fomc.search.falsify",
     "rare": "fomc.search.rare",
     "crude_monte_carlo": "fomc.search.rare",
+    "sensitivity": "fomc.api",
+    "Sensitivity": "fomc.study.sensitivity",
     "FomcInputError": "fomc.errors",
 }
 

@@ -19,13 +19,13 @@ from fomc.errors import FomcInputError
 #: itself, once its study and golden file are: it always runs the study). validate and report
 #: run no kernel, nor do schema and new: they take no ``--arch`` and never start Taichi.
 KERNEL_COMMANDS = frozenset({"run", "regress", "example", "bench", "simulate", "upo", "chaos",
-                             "falsify", "rare"})  # fmt: skip
+                             "falsify", "rare", "sensitivity"})  # fmt: skip
 #: Commands that run no kernel: no ``--arch``, no Taichi runtime.
 PLAIN_COMMANDS = frozenset({"validate", "report", "schema", "new"})
 
 
 def _parser() -> argparse.ArgumentParser:
-    from fomc.cli import apps, chaos, schema, search, simulate, study
+    from fomc.cli import apps, chaos, schema, search, sensitivity, simulate, study
 
     parser = Parser(
         prog="fomc",
@@ -42,6 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     study.configure(commands)
     schema.configure(commands)
     search.configure(commands)
+    sensitivity.configure(commands)
     for name, command in commands.choices.items():
         if name in KERNEL_COMMANDS:
             command.add_argument(
@@ -101,7 +102,7 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 def _command(args: argparse.Namespace) -> int:
-    from fomc.cli import apps, chaos, schema, search, simulate, study
+    from fomc.cli import apps, chaos, schema, search, sensitivity, simulate, study
 
     # the kernel commands check every argument and claim their output folder first (no Taichi,
     # nothing written), then start the engine and run
@@ -114,6 +115,7 @@ def _command(args: argparse.Namespace) -> int:
         "run": study.prepare_run,
         "falsify": search.prepare_falsify,
         "rare": search.prepare_rare,
+        "sensitivity": sensitivity.prepare,
     }
     if args.command in prepared:
         run = prepared[args.command](args)

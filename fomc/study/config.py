@@ -861,6 +861,10 @@ def study_from_mapping(data: Any) -> Study:
     if not errors:
         series = len(set(range(min(samples, trajectories))) | set(keep))
         errors = _size_errors(cells, trajectories, chunk, memory, series, sample_every)
+    if not errors and "analysis" in data:
+        from fomc.study.sensitivity_settings import check_analysis
+
+        errors = check_analysis(data["analysis"], cells)
     if errors:
         raise StudyErrors(errors)
     return Study(

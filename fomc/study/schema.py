@@ -26,6 +26,7 @@ from typing import Any
 
 from fomc.model import setup as loop_setup
 from fomc.model.disturbance import MAX_TONES
+from fomc.study import sensitivity_settings as sensitivity
 from fomc.study import uncertainty as laws
 from fomc.validate import (
     FORCING_RANGE,
@@ -137,9 +138,11 @@ TABLES = {
     "metrics": "what converged means",
     "engine": "the fractional memory and how the work is cut into chunks",
     "sweep": "grid axes (and [[sweep.zip]] axes that vary together) over per-cell settings",
+    "analysis": "analyses of the study: [analysis.sensitivity] is fomc sensitivity's (not part "
+                "of the digest)",
 }
 #: Tables whose settings apply to every cell: not sweepable.
-STUDY_WIDE = ("study", "engine", "sweep")
+STUDY_WIDE = ("study", "engine", "sweep", "analysis")
 
 _TIME = "seconds, or a multiple of the UPO period written \"4T\""
 
@@ -251,6 +254,34 @@ FIELDS: tuple[Field, ...] = (
           "cells", sweepable=False),
     Field("sweep.zip", "table", REQUIRED, "[[sweep.zip]]: one axis whose settings vary together "
           "(lists of one length)", "tables of PATH = [values]", sweepable=False),
+    # [analysis.sensitivity]: fomc sensitivity (fomc.study.sensitivity_settings checks it)
+    Field("analysis.sensitivity.n", "integer", sensitivity.SensitivitySettings.n, "the Sobol' "
+          "base sample: n (d + 2) scenarios per controller for d quantities",
+          f"a power of 2 in [{sensitivity.MIN_N}, {sensitivity.MAX_N}]", low=sensitivity.MIN_N,
+          high=sensitivity.MAX_N, sweepable=False),
+    Field("analysis.sensitivity.metrics", "list", list(sensitivity.METRICS_DEFAULT), "the "
+          "metrics analysed, by their names in trajectories.parquet",
+          f"names among {', '.join(sensitivity.METRICS)}", sweepable=False),
+    Field("analysis.sensitivity.quantities", "list", None, "the quantities analysed (default: "
+          "every one drawn from a law; the others keep their nominal values)",
+          "names of quantities the study draws from a law", sweepable=False),
+    Field("analysis.sensitivity.controllers", "list", None, "the controllers analysed (default: "
+          "all)", "names of [controllers.NAME] tables", sweepable=False),
+    Field("analysis.sensitivity.morris", "integer", sensitivity.SensitivitySettings.morris,
+          "Morris trajectories, d + 1 scenarios each (0: no screening)", low=0,
+          high=sensitivity.MAX_MORRIS, sweepable=False),
+    Field("analysis.sensitivity.levels", "integer", sensitivity.SensitivitySettings.levels,
+          "Morris grid levels", f"an even integer in [2, {sensitivity.MAX_LEVELS}]", low=2,
+          high=sensitivity.MAX_LEVELS, sweepable=False),
+    Field("analysis.sensitivity.resamples", "integer",
+          sensitivity.SensitivitySettings.resamples, "bootstrap resamples of each interval",
+          low=100, high=sensitivity.MAX_RESAMPLES, sweepable=False),
+    Field("analysis.sensitivity.confidence", "number",
+          sensitivity.SensitivitySettings.confidence, "the intervals' level",
+          "a level in [0.5, 1)", sweepable=False),
+    Field("analysis.sensitivity.seed", "integer", None, "the design's and the bootstrap's seed "
+          "(default: study.seed)", f"an integer in [0, {2**63 - 1}]", low=0, high=2**63 - 1,
+          sweepable=False),
 )
 
 FIELD = {f.path: f for f in FIELDS}

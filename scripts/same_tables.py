@@ -11,7 +11,11 @@ reports (run the studies to runs/ with ``fomc run studies/NAME.toml``, then comp
 ``--by-how-much``: for each differing float column also the largest absolute difference, the
 largest relative one (|a - b| / max(|a|, |b|), over the rows where both are finite and not both
 zero), the rows that differ, and the rows where only one of the two is NaN (a time that is
-finite in one table and undefined in the other: a convergence decision that flipped).
+finite in one table and undefined in the other: a convergence decision that flipped); and, where
+the tables have a ``converged`` column, the largest relative difference over the rows converged
+in both and the number of rows whose ``converged`` differs. (A change of rounding moves a
+converged row's metrics by about as much; a trajectory that never settles is chaotic, and any
+change of rounding moves its metrics by O(1).)
 """
 
 import sys
@@ -21,20 +25,33 @@ import numpy as np
 import pandas as pd
 
 
-def by_how_much(x: np.ndarray, y: np.ndarray) -> str:
-    """How far two float columns of the same length are apart (see the module docstring)."""
+def _relative(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """|x - y| / max(|x|, |y|) where both are finite (0 where both are 0), NaN elsewhere."""
+    gap = np.abs(x - y)
+    scale = np.maximum(np.abs(x), np.abs(y))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(scale > 0, gap / scale, np.where(gap == 0, 0.0, np.nan))
+
+
+def by_how_much(x: np.ndarray, y: np.ndarray, converged: np.ndarray | None = None) -> str:
+    """How far two float columns of the same length are apart (see the module docstring);
+    ``converged``: the rows converged in both tables, or None."""
     nan_x, nan_y = np.isnan(x), np.isnan(y)
     both = ~nan_x & ~nan_y
     gap = np.abs(x[both] - y[both])
-    scale = np.maximum(np.abs(x[both]), np.abs(y[both]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        relative = np.where(scale > 0, gap / scale, 0.0)
+    relative = _relative(x[both], y[both])
     differ = int(np.sum(gap > 0) + np.sum(nan_x != nan_y))
     worst = "no finite pair"
     if gap.size:
-        worst = f"max abs {gap.max():.3g}, max rel {relative.max():.3g}"
+        worst = f"max abs {gap.max():.3g}, max rel {np.nanmax(relative):.3g}"
     one_nan = int(np.sum(nan_x != nan_y))
-    return f"{worst}; {differ} of {x.size} rows differ, {one_nan} NaN in one only"
+    text = f"{worst}; {differ} of {x.size} rows differ, {one_nan} NaN in one only"
+    if converged is not None:
+        settled = converged & both
+        if settled.any():
+            largest = np.nanmax(_relative(x[settled], y[settled]))
+            text += f"; converged in both: max rel {largest:.3g}"
+    return text
 
 
 def differences(left: Path, right: Path, how_much: bool = False) -> list[str]:
@@ -45,6 +62,11 @@ def differences(left: Path, right: Path, how_much: bool = False) -> list[str]:
     if len(a) != len(b):
         return [f"rows differ: {len(a)} against {len(b)}"]
     out = []
+    converged = None
+    if how_much and "converged" in a.columns:
+        flags = a["converged"].to_numpy(dtype=bool), b["converged"].to_numpy(dtype=bool)
+        converged = flags[0] & flags[1]
+        flipped = int(np.sum(flags[0] != flags[1]))
     for name in a.columns:
         x, y = a[name].to_numpy(), b[name].to_numpy()
         if x.dtype.kind == "f" and y.dtype.kind == "f":
@@ -54,8 +76,11 @@ def differences(left: Path, right: Path, how_much: bool = False) -> list[str]:
         if not same:
             detail = ""
             if how_much and x.dtype.kind == "f" and y.dtype.kind == "f":
-                detail = f" ({by_how_much(x.astype(np.float64), y.astype(np.float64))})"
+                detail = by_how_much(x.astype(np.float64), y.astype(np.float64), converged)
+                detail = f" ({detail})"
             out.append(f"column {name} differs{detail}")
+    if out and converged is not None:
+        out.insert(0, f"converged in both: {int(converged.sum())} rows; converged flips: {flipped}")
     return out
 
 

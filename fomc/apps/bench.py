@@ -4,9 +4,14 @@ Everything is measured in one run, on this machine, on the same system: the pape
 adaptive closed loop of the FO Duffing oscillator (2 plant states, 4 theta_hat, k_hat and the two
 I^a e integrals; x(t - T) and u(t - T) read from the history), alpha = 0.98, the paper's
 disturbance 0.2 cos 2t, dt = T / 1257 (0.005 adjusted so that T = 2 pi is a whole number of steps;
-N = 24000 is the paper's Duffing horizon, about 19 T). Compile time is excluded (every kernel is
-warmed up on a short run first). Sections:
+N = 24000 is the paper's Duffing horizon, about 19 T). Compile time is excluded from every rate
+(every kernel is compiled and warmed up before the first measurement) and reported on its own.
+Sections:
 
+0. the machine's peak: multiply-adds on independent values in registers, vectorised, on every
+   Taichi thread (Taichi's JIT emits no fused multiply-add), in GFLOP/s; every rate below is also
+   given as GFLOP/s of the arithmetic the engine does for it (:func:`counted_flops`) and as a
+   share of this peak;
 1. full against compressed memory at N in {6000, 24000, 96000}, as trajectory-steps per second,
    their ratio, and the growth exponent of the cost of one trajectory in N (a least-squares fit
    of log seconds on log N): 2 for full memory, 1 for memory whose cost per step is constant;
@@ -18,12 +23,19 @@ warmed up on a short run first). Sections:
    history layout (state-major, used, against time-major);
 5. both controllers as a study runs them (metrics observed in the kernel, the nominal UPO as
    the reference), at the paper's horizon;
-6. the targets of the fast-memory issue, each marked met or not (full run only).
+6. the targets of the speed issue and of the fast-memory issue, each marked met or not (full run
+   only);
+7. the compile time of every kernel timed above: its first launch after Taichi starts again on
+   an empty disk cache of the bench's own (full run only).
 """
 
 import math
+import os
 import platform
+import shutil
+import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from typing import TextIO
 
@@ -31,6 +43,7 @@ import numpy as np
 import taichi as ti
 
 from fomc.engine.memory.full import FullMemory
+from fomc.engine.pece import TASK_GRAIN
 from fomc.engine.reference import rhs_function, solve_reference
 from fomc.engine.runtime import ensure_runtime
 from fomc.model.controllers.adaptive import Adaptive
@@ -136,36 +149,127 @@ def _pycaputo_rate(setup: _Setup, n_steps: int):
     return n_steps / (time.perf_counter() - start), last
 
 
-def _study_rates(setup: _Setup, n_steps: int, batch: int, memory) -> dict:
+class _Study:
     """Both controllers as a study runs them: metrics observed in the kernel, the nominal UPO as
     the reference (and the linear controller's target)."""
-    from fomc.metrics import in_kernel as loop_metrics
-    from fomc.model.controllers.base import Context
-    from fomc.orbits import find_orbits
 
-    plant = setup.plant
-    loop = setup.loop
-    orbit = find_orbits(
-        plant, alpha=loop.alpha, period=loop.period, theta=loop.nominal_theta,
-        constants=loop.constants, dt=loop.dt_requested,
-    ).target  # fmt: skip
-    context = Context(orbit=orbit, alpha=loop.alpha, nominal_theta=loop.nominal_theta,
-                      constants=loop.constants)  # fmt: skip
-    observe = loop_metrics.LoopMetrics(
-        loop_metrics.MetricSettings(loop.tolerance, loop.steady_steps), orbit
-    )
-    rates = {}
-    for controller in loop.controllers:  # the adaptive and the linear controller
-        for count, steps in ((2, 50), (batch, n_steps)):  # compile, then measure
-            solution = run_loop(
-                plant, controller, initial_states=setup.initial_states(count),
-                alpha=loop.alpha, dt=setup.dt, t_end=steps * setup.dt,
-                disturbances=setup.disturbance, period=setup.period, context=context,
-                save_every=steps, memory=memory, observe=observe,
-                arch=setup.arch,
-            )  # fmt: skip
-        rates[controller.name] = batch * n_steps / solution.wall_seconds
-    return rates
+    def __init__(self, setup: _Setup) -> None:
+        from fomc.metrics import in_kernel as loop_metrics
+        from fomc.model.controllers.base import Context
+        from fomc.orbits import find_orbits
+
+        self.setup = setup
+        loop = setup.loop
+        orbit = find_orbits(
+            setup.plant, alpha=loop.alpha, period=loop.period, theta=loop.nominal_theta,
+            constants=loop.constants, dt=loop.dt_requested,
+        ).target  # fmt: skip
+        self.context = Context(orbit=orbit, alpha=loop.alpha, nominal_theta=loop.nominal_theta,
+                               constants=loop.constants)  # fmt: skip
+        settings = loop_metrics.MetricSettings(loop.tolerance, loop.steady_steps)
+        self.observe = loop_metrics.LoopMetrics(settings, orbit)
+
+    def run(self, controller, batch: int, n_steps: int, memory):
+        setup = self.setup
+        return run_loop(
+            setup.plant, controller, initial_states=setup.initial_states(batch),
+            alpha=setup.loop.alpha, dt=setup.dt, t_end=n_steps * setup.dt,
+            disturbances=setup.disturbance, period=setup.period, context=self.context,
+            save_every=n_steps, memory=memory, observe=self.observe, arch=setup.arch,
+        )  # fmt: skip
+
+
+def counted_flops(memory: dict, n_state: int, n_steps: int) -> float:
+    """Floating-point operations per trajectory-step that ``fomc bench`` counts: the engine's own
+    arithmetic, i.e. the memory's two sums and updates and the PECE combination (6 per component:
+    y_0 + h^a/Gamma(a+1) P, y_0 + h^a/Gamma(a+2) C, and the corrector's + h^a/Gamma(a+2) f), not
+    the right-hand side, the control law or the observer (problem-specific, with libm calls).
+
+    full memory: step n sums n + 1 past values into two sums (2 multiplies, 2 adds each): 2 (N + 1)
+    per component on average over N steps. compressed: 4 for f_0, 4 per exact step (L) and 6 per
+    mode (K: e^-s H + f, and its two weighted sums)."""
+    if memory["kind"] == "full":
+        per_component = 2.0 * (n_steps + 1)
+    else:
+        per_component = 4.0 + 4.0 * memory["exact_steps"] + 6.0 * memory["modes"]
+    return n_state * (per_component + 6.0)
+
+
+def peak_gflops(threads: int, arch: str = "cpu", repeats: int = 3) -> float:
+    """The machine's multiply-add rate from a Taichi kernel: 128 independent values per task,
+    each multiplied and added to in turn (no fused multiply-add: Taichi's JIT emits none), one task
+    per thread on a CPU (as the engine runs trajectories), 2^16 GPU threads on CUDA; best of
+    ``repeats``, GFLOP/s."""
+    values, rounds = 128, 400_000
+    grain = TASK_GRAIN if arch == "cpu" else 1
+    tasks = threads if arch == "cpu" else 1 << 16
+
+    @ti.kernel
+    def multiply_add(out: ti.types.ndarray(dtype=ti.f64, ndim=1), rounds: ti.i32, scale: ti.f64):
+        for task in range(out.shape[0] * grain):
+            if task % grain == 0:
+                a = ti.Vector.zero(ti.f64, values)
+                for j in ti.static(range(values)):
+                    a[j] = 1.0 + 1e-3 * j
+                for _ in range(rounds):
+                    for j in ti.static(range(values)):
+                        a[j] = a[j] * scale + 1e-9
+                out[task // grain] = a.sum()
+
+    out = np.zeros(tasks)
+    with warnings.catch_warnings():  # Taichi warns of unrolling 128 iterations: that is the point
+        warnings.simplefilter("ignore")
+        multiply_add(out, 10, 0.9999999)
+    best = math.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        multiply_add(out, rounds, 0.9999999)
+        ti.sync()
+        best = min(best, time.perf_counter() - start)
+    return 2.0 * values * rounds * tasks / best / 1e9
+
+
+class _Report:
+    """Rates as trajectory-steps/s, counted flops, GFLOP/s and the share of the measured peak."""
+
+    def __init__(self, peak: float, n_state: int) -> None:
+        self.peak, self.n_state = peak, n_state
+
+    def figures(self, rate: float, memory: dict, n_steps: int) -> tuple[float, float, float]:
+        flops = counted_flops(memory, self.n_state, n_steps)
+        gflops = rate * flops / 1e9
+        return flops, gflops, 100.0 * gflops / self.peak
+
+    def columns(self, rate: float, memory: dict, n_steps: int) -> str:
+        flops, gflops, share = self.figures(rate, memory, n_steps)
+        return f"{flops:>10.0f} {gflops:>8.2f} {share:>7.1f}%"
+
+
+def _compile_seconds(launches: dict) -> dict:
+    """Each kernel's first launch after Taichi starts again on an empty disk cache of its own: a
+    compile (its run, 2 trajectories of 50 steps, is negligible). Taichi then starts once more on
+    the cache it had, which holds every kernel of this run."""
+    from fomc.engine.runtime import flush_kernel_cache
+
+    variable = "TI_OFFLINE_CACHE_FILE_PATH"  # Taichi reads it on every start
+    before = os.environ.get(variable)
+    path = tempfile.mkdtemp(prefix="fomc-bench-cache-")
+    os.environ[variable] = path
+    try:
+        flush_kernel_cache()
+        seconds = {}
+        for name, launch in launches.items():
+            start = time.perf_counter()
+            launch()
+            seconds[name] = time.perf_counter() - start
+    finally:
+        if before is None:
+            os.environ.pop(variable, None)
+        else:
+            os.environ[variable] = before
+        flush_kernel_cache()
+        shutil.rmtree(path, ignore_errors=True)
+    return seconds
 
 
 def run_benchmark(
@@ -176,23 +280,56 @@ def run_benchmark(
     compressed = {"kind": "compressed", "tolerance": tolerance}
     sizes = (1000, 4000) if quick else (6000, 24000, 96000)
     compressed_batch = 32 if quick else COMPRESSED_BATCH
+    n_study, study_batch = (sizes[-1], 64) if quick else (24000, 1024)
     write = lambda text="": print(text, file=stream, flush=True)  # noqa: E731
-    n_state = closed_loop(setup.plant, Adaptive, setup.period).problem.n_state
+    loop = closed_loop(setup.plant, Adaptive, setup.period)
+    n_state = loop.problem.n_state
     write(f"fomc bench: FO Duffing + adaptive controller ({n_state} states, delay T = 2 pi), "
           f"alpha = {setup.loop.alpha}, dt = T/{round(setup.period / setup.dt)} = "
           f"{setup.dt:.6f}, PECE")  # fmt: skip
     write(f"machine: {platform.processor() or platform.machine()}, {info.threads} Taichi threads, "
           f"arch = {info.arch}, Taichi {'.'.join(map(str, ti.__version__))}, "
           f"fast_math = {info.fast_math}")  # fmt: skip
-    for memory in ("full", compressed):  # compile both kernels, warm the pool and the clocks
-        setup.run(2, 50, memory)
-        setup.run(2, sizes[0], memory)
     results: dict = {"full": {}, "compressed": {}, "arch": arch, "threads": info.threads}
+
+    write()
+    peak = peak_gflops(info.threads, info.arch)
+    results["peak_gflops"] = peak
+    report = _Report(peak, n_state)
+    write(f"0. peak of this machine: {peak:.1f} GFLOP/s (multiply and add on 128 independent "
+          f"values per task, vectorised, no FMA, every thread); below, GFLOP/s counts the "
+          f"engine's arithmetic only (memory sums and updates, PECE update: counted_flops)")
+
+    # every kernel compiled and launched once more after the last compile (each first compile
+    # restarts Taichi, after which every kernel loads again): no rate below includes either
+    study = _Study(setup)
+    time_major_memory = FullMemory(layout="time_major")
+    n_check = sizes[0]
+    row = loop.params_row(
+        setup.settings, theta=setup.loop.theta, constants=setup.loop.constants,
+        disturbance=setup.disturbance, dt=setup.dt, context=None,
+    )  # fmt: skip
+    initial = loop.initial_state(setup.settings, setup.initial_states(1)[0])
+    launches = {
+        "adaptive loop, full memory": lambda: setup.run(2, 50, "full"),
+        "adaptive loop, compressed memory": lambda: setup.run(2, 50, compressed),
+        "adaptive loop, full memory, time-major": lambda: setup.run(2, 50, time_major_memory),
+        **{
+            f"study kernel, {c.name}": (lambda c=c: study.run(c, 2, 50, compressed))
+            for c in setup.loop.controllers
+        },
+        "NumPy implementation's right side": lambda: solve_reference(
+            loop.problem, initial, row, alpha=setup.loop.alpha, dt=setup.dt, t_end=2 * setup.dt
+        ),
+    }
+    for launch in (*launches.values(), *launches.values()):  # compile (or load), then load
+        launch()
 
     write()
     write(f"1. full vs compressed memory (tolerance {tolerance:g}), compile time excluded")
     write(f"{'N':>7} {'memory':>11} {'B':>5} {'seconds':>9} {'traj-steps/s':>13} "
-          f"{'bytes/traj':>11} {'compressed/full':>16}")  # fmt: skip
+          f"{'bytes/traj':>11} {'flops/step':>10} {'GFLOP/s':>8} {'of peak':>8} "
+          f"{'compressed/full':>16}")  # fmt: skip
     reference = None
     for n_steps in sizes:
         rows = {}
@@ -203,11 +340,15 @@ def run_benchmark(
             repeats = 3 if name == "compressed" or n_steps == sizes[0] else 1
             rate, seconds, solution = _rate(setup, batch, n_steps, memory, repeats)
             rows[name] = (rate, seconds, batch, solution)
-            results[name][n_steps] = {"rate": rate, "seconds_per_trajectory": seconds / batch}
+            results[name][n_steps] = {
+                "rate": rate, "seconds_per_trajectory": seconds / batch,
+                "gflops": report.figures(rate, solution.memory, n_steps)[1],
+            }  # fmt: skip
         for name, (rate, seconds, batch, solution) in rows.items():
             ratio = f"{rate / rows['full'][0]:16.1f}" if name == "compressed" else ""
             write(f"{n_steps:>7} {name:>11} {batch:>5} {seconds:>9.3f} {rate:>13.3g} "
-                  f"{solution.counters['memory_bytes'] // batch:>11} {ratio}")  # fmt: skip
+                  f"{solution.counters['memory_bytes'] // batch:>11} "
+                  f"{report.columns(rate, solution.memory, n_steps)} {ratio}")  # fmt: skip
         if reference is None:
             reference = rows["full"][3]
     for name in ("full", "compressed"):
@@ -219,36 +360,28 @@ def run_benchmark(
     )
 
     write()
-    n_check = sizes[0]
     write(f"2. compressed memory against its tolerance at N = {sizes[1]} (rate, B = "
           f"{compressed_batch}) and N = {n_check} (state error vs full, B = "
           f"{FULL_BATCH[n_check]})")  # fmt: skip
     write(f"{'tolerance':>10} {'L':>3} {'K':>3} {'weight error':>13} {'traj-steps/s':>13} "
-          f"{'max |y - y_full|':>17}")  # fmt: skip
+          f"{'flops/step':>10} {'GFLOP/s':>8} {'of peak':>8} {'max |y - y_full|':>17}")
     results["tolerances"] = {}
     for value in (1e-6, 1e-8, 1e-10, 1e-12):
         memory = {"kind": "compressed", "tolerance": value}
-        setup.run(2, 50, memory)
-        rate, _, solution = _rate(setup, compressed_batch, sizes[1], memory)
+        rate, _, solution = _rate(setup, compressed_batch, sizes[1], memory, repeats=2)
         check = setup.run(FULL_BATCH[n_check], n_check, memory)
         difference = float(np.max(np.abs(check.final_state - reference.final_state)))
         described = solution.memory
         results["tolerances"][value] = {"rate": rate, "state_error": difference, **described}
         write(f"{value:>10.0e} {described['exact_steps']:>3} {described['modes']:>3} "
               f"{described['max_relative_weight_error']:>13.2e} {rate:>13.3g} "
-              f"{difference:>17.2e}")  # fmt: skip
+              f"{report.columns(rate, described, sizes[1])} {difference:>17.2e}")  # fmt: skip
 
     write()
     write(f"3. one trajectory, other implementations (full memory, N = {n_check})")
     engine_one, _, one = _rate(setup, 1, n_check, compressed, repeats=3)
     engine_batch = results["compressed"][n_check]["rate"]
     start = time.perf_counter()
-    loop = closed_loop(setup.plant, Adaptive, setup.period)
-    row = loop.params_row(
-        setup.settings, theta=setup.loop.theta, constants=setup.loop.constants,
-        disturbance=setup.disturbance, dt=setup.dt, context=None,
-    )  # fmt: skip
-    initial = loop.initial_state(setup.settings, setup.initial_states(1)[0])
     _, numpy_y = solve_reference(
         loop.problem, initial, row, alpha=setup.loop.alpha, dt=setup.dt, t_end=n_check * setup.dt
     )
@@ -285,10 +418,8 @@ def run_benchmark(
     write(f"  one task per trajectory (full memory, N = {n_tasks}): B = 2 takes {two / one:.2f}x "
           f"the time of B = 1 "
           f"(1.0 = both cores busy; 2.0 = one core does both)")  # fmt: skip
-    time_major_memory = FullMemory(layout="time_major")
-    setup.run(2, 50, time_major_memory)
     batch = FULL_BATCH[n_check]
-    time_major = _rate(setup, batch, n_check, time_major_memory)[0]
+    time_major = _rate(setup, batch, n_check, time_major_memory, repeats=2)[0]
     state_major = results["full"][n_check]["rate"]
     results["layout_ratio"] = state_major / time_major
     write(f"  full-memory history layout at B = {batch}, N = {n_check}: state-major (used) "
@@ -296,28 +427,49 @@ def run_benchmark(
           f"({state_major / time_major:.2f}x)")  # fmt: skip
 
     write()
-    n_study, batch = (sizes[-1], 64) if quick else (24000, 1024)
-    write(f"5. study kernels: in-kernel metrics, compressed memory, N = {n_study}, B = {batch}")
-    results["study"] = _study_rates(setup, n_study, batch, compressed)
-    for name, rate in results["study"].items():
-        write(f"  {name:>9}: {rate:9.3g} traj-steps/s")
+    write(f"5. study kernels: in-kernel metrics, compressed memory ({tolerance:g}), "
+          f"N = {n_study}, B = {study_batch}, best of two")
+    write(f"{'controller':>11} {'traj-steps/s':>13} {'flops/step':>10} {'GFLOP/s':>8} "
+          f"{'of peak':>8}")
+    results["study"] = {}
+    for controller in setup.loop.controllers:
+        best = math.inf
+        for _ in range(2):
+            solution = study.run(controller, study_batch, n_study, compressed)
+            best = min(best, solution.wall_seconds)
+        rate = study_batch * n_study / best
+        results["study"][controller.name] = rate
+        controller_state = closed_loop(setup.plant, type(controller), setup.period).problem
+        study_report = _Report(peak, controller_state.n_state)
+        write(f"{controller.name:>11} {rate:>13.3g} "
+              f"{study_report.columns(rate, solution.memory, n_study)}")  # fmt: skip
 
     if not quick:
         write()
-        write("6. targets (fast-memory issue, 9-state adaptive closed loop, N = 24000)")
-        rate = results["tolerances"][1e-10]["rate"]
-        ratio = rate / results["full"][24000]["rate"]
+        write("6. targets")
+        bare = results["tolerances"][1e-10]["rate"]
+        adaptive, linear = results["study"]["adaptive"], results["study"]["linear"]
+        ratio = bare / results["full"][24000]["rate"]
         exponent = results["compressed"]["exponent"]
         for text, met in (
-            (
-                f"compressed at tolerance 1e-10: {rate:.3g} traj-steps/s (target >= 3e6)",
-                rate >= 3e6,
-            ),
-            (f"compressed / full: {ratio:.1f}x (target >= 30x)", ratio >= 30),
-            (
-                f"growth exponent of compressed cost: {exponent:.2f} (target <= 1.1)",
-                exponent <= 1.1,
-            ),
-        ):
+            (f"study kernel, adaptive (metrics, N = 24000, 1e-10): {adaptive:.3g} traj-steps/s "
+             f"(speed issue: >= 8e6)", adaptive >= 8e6),
+            (f"study kernel, linear: {linear:.3g} traj-steps/s (speed issue: >= the adaptive "
+             f"one, {adaptive:.3g})", linear >= adaptive),
+            (f"bare adaptive loop (compressed, 1e-10, N = 24000): {bare:.3g} traj-steps/s "
+             f"(speed issue: >= 1e7; fast-memory issue: >= 3e6)", bare >= 1e7),
+            (f"compressed / full: {ratio:.1f}x (fast-memory issue: >= 30x)", ratio >= 30),
+            (f"growth exponent of compressed cost: {exponent:.2f} (fast-memory issue: <= 1.1)",
+             exponent <= 1.1),
+        ):  # fmt: skip
             write(f"  [{'met' if met else 'NOT MET'}] {text}")
+
+    write()
+    if quick:
+        write("7. compile time per kernel: measured by the full run only")
+    else:
+        results["compile_seconds"] = _compile_seconds(launches)
+        write("7. compile time per kernel (its first launch on an empty disk cache), seconds")
+        for name, seconds in results["compile_seconds"].items():
+            write(f"  {name:<42} {seconds:6.2f}")
     return results

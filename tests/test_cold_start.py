@@ -1,6 +1,8 @@
 """The compiled kernels survive a process that is killed: each kernel is written to Taichi's offline
-cache right after its first launch (fomc.engine.runtime.flush_kernel_cache), not only at a normal
-exit, so the next process loads it instead of compiling it again."""
+cache right after its first launch (fomc.engine.runtime.keep_compiled_kernels), not only at a
+normal exit, so the next process loads it instead of compiling it again; and a process whose
+kernels all come from the cache does not restart Taichi to write them (the restart would make it
+build every kernel's IR again)."""
 
 import os
 import signal
@@ -13,13 +15,18 @@ ROOT = Path(__file__).resolve().parents[1]
 # one tiny solve; then the process kills itself (no atexit, no Taichi finalize) when told to
 SOLVE = """
 import os, signal, sys, time
+import taichi as ti
 from fomc.engine import solve
+from fomc.engine.runtime import ensure_runtime
 from fomc.model.problems.relaxation import relaxation_problem
 
+ensure_runtime("cpu")
+program = ti.lang.impl.get_runtime().prog
 start = time.perf_counter()
 solution = solve(relaxation_problem(2), [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)
 print(f"first launch {time.perf_counter() - start:.2f} s", flush=True)
 assert solution.counters["wall_includes_compile"]
+print("restarted" if ti.lang.impl.get_runtime().prog is not program else "same runtime", flush=True)
 if sys.argv[1] == "kill":
     os.kill(os.getpid(), signal.SIGKILL)
 """
@@ -50,3 +57,63 @@ def test_kernel_cache_survives_a_kill(tmp_path):
     again = _run("exit", cache)
     assert again.returncode == 0, again.stderr
     assert _kernel_files(cache) == written, (killed.stdout, again.stdout)
+
+
+def test_a_process_whose_kernels_are_cached_restarts_nothing(tmp_path):
+    cache = tmp_path / "ticache"
+    first = _run("exit", cache)
+    assert first.returncode == 0, first.stderr
+    assert "restarted" in first.stdout  # it compiled: it wrote the cache at once
+    written = _kernel_files(cache)
+    again = _run("exit", cache)
+    assert again.returncode == 0, again.stderr
+    assert "same runtime" in again.stdout, again.stdout  # loaded: nothing to write, no restart
+    assert _kernel_files(cache) == written
+
+
+STUDY = """\
+study = {name = "killed", seed = 3, trajectories = 400}
+plant = {system = "duffing", harmonics = 8}
+time = {dt = 0.01, t_end = "3T", control_on = "1T"}
+metrics = {steady_window = "1T"}
+engine = {samples = 1, chunk = 1}
+[controllers.linear]
+kind = "linear"
+"""
+
+
+def test_a_study_killed_after_its_kernels_compiled_leaves_them_to_the_next_run(tmp_path):
+    """`fomc run` killed (SIGKILL) once its first chunk is written: its study kernel (and the
+    orbit search's) are in the cache; `fomc run --resume` then compiles nothing (no kernel file
+    written or rewritten) and finishes the study."""
+    import time
+
+    study, out = tmp_path / "killed.toml", tmp_path / "store"
+    study.write_text(STUDY)
+    cache = tmp_path / "ticache"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "TI_OFFLINE_CACHE_FILE_PATH": str(cache),
+           "FOMC_CACHE_DIR": str(tmp_path / "fomc-cache"), "FOMC_THREADS": "1"}  # fmt: skip
+    command = [sys.executable, "-m", "fomc", "run", str(study), "--out", str(out), "--quiet",
+               "--no-report"]  # fmt: skip
+    run = subprocess.Popen(command, env=env, cwd=ROOT, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 600
+        while not list((out / "chunks").glob("*.parquet")) and run.poll() is None:
+            assert time.monotonic() < deadline, "no chunk written in 600 s"
+            time.sleep(0.02)
+        run.send_signal(signal.SIGKILL)
+        _, stderr = run.communicate(timeout=60)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    assert run.returncode == -signal.SIGKILL, f"the run ended before the kill: {stderr}"
+    assert not (out / "trajectories.parquet").exists()
+    written = _kernel_files(cache)
+    assert written, f"a killed run left no compiled kernel in {cache}"
+
+    resumed = subprocess.run([*command, "--resume"], env=env, cwd=ROOT, capture_output=True,
+                             text=True, timeout=600)  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    assert (out / "trajectories.parquet").exists()
+    assert _kernel_files(cache) == written, "the resumed run compiled a kernel again"

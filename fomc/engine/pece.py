@@ -29,7 +29,7 @@ import taichi as ti
 from fomc.engine.memory import MemoryStrategy, memory_strategy
 from fomc.engine.observer import Observer
 from fomc.engine.problem import FractionalProblem, is_finite
-from fomc.engine.runtime import ensure_runtime, flush_kernel_cache
+from fomc.engine.runtime import ensure_runtime, keep_compiled_kernels
 from fomc.engine.solution import Solution
 from fomc.engine.status import Status
 from fomc.engine.weights import step_factors
@@ -321,7 +321,8 @@ def solve(
     wall = time.perf_counter() - start
     if first_call:
         # the kernel is compiled: on disk now, so that a run killed later does not compile it again
-        flush_kernel_cache()
+        # (nothing to write, and no restart, where it came from the disk cache)
+        keep_compiled_kernels()
     return Solution(
         problem=problem.name,
         state_names=problem.state_names,

@@ -115,6 +115,36 @@ def flush_kernel_cache() -> None:
         ti.init(**_options)
 
 
+#: Compile time [s] since Taichi last started above which :func:`keep_compiled_kernels` writes the
+#: disk cache. Taichi counts loading a kernel from the cache as compile time too: 4-35 ms here for
+#: fomc's kernels, the closed loop's included; compiling its smallest kernel (a 2-state
+#: relaxation) takes 0.2-0.5 s, a closed loop 0.4-10 s. What a kill can lose is below this.
+KEEP_AFTER_SECONDS = 0.1
+
+
+def compile_seconds_since_start() -> float:
+    """Seconds Taichi's program spent compiling (or loading from the disk cache) kernels since
+    it started, i.e. since the last :func:`flush_kernel_cache`; 0 before :func:`ensure_runtime`."""
+    if _options is None:
+        return 0.0
+    return float(ti.lang.impl.get_runtime().prog.get_total_compilation_time())
+
+
+def keep_compiled_kernels() -> bool:
+    """:func:`flush_kernel_cache` if kernels were compiled since Taichi last started; True if it
+    flushed.
+
+    A flush restarts Taichi, after which every kernel of the process is built again from its
+    source at its next launch (its Taichi IR, then loaded from the disk cache: 0.3-1.5 s for a
+    closed-loop kernel). When every kernel launched since the last start came from the disk
+    cache there is nothing to keep, so a run whose kernels are all cached restarts nothing.
+    """
+    if compile_seconds_since_start() < KEEP_AFTER_SECONDS:
+        return False
+    flush_kernel_cache()
+    return True
+
+
 def cuda_unavailable() -> str | None:
     """Why Taichi cannot run on a CUDA GPU here (None when it can, as far as can be told)."""
     import ctypes.util

@@ -6,10 +6,12 @@ Stated bounds (measured values in the comments, on the development machine):
 
 * relative weight error <= tolerance for every weight of the run (measured 2.8e-11 .. 3.3e-11 at
   tolerance 1e-10, 2.2e-14 .. 3.3e-14 at 1e-13, N up to 10^6);
-* state error against full memory <= 5 x tolerance x max|y| over the whole run on stable problems
-  (measured 0.1 .. 1.1 x on D^a y = -y + cos t, the larger at tolerance 1e-12 where the rounding
-  of the sums is of the same size; 0.7 x on the linear closed loop, 0.1 x on the adaptive one;
-  ``pytest -s`` prints each ratio).
+* state error against full memory <= 5 x tolerance x max|y| over the whole run on these stable
+  problems, whose stability margins are wide (measured 0.1 .. 1.1 x on D^a y = -y + cos t, the
+  larger at tolerance 1e-12 where the rounding of the sums is of the same size; 0.7 x on the
+  linear closed loop, 0.1 x on the adaptive one; ``pytest -s`` prints each ratio). The bound in
+  general grows as the margin m shrinks, 2 / m x tolerance x max|y|:
+  tests/test_compressed_memory_margin.py.
 """
 
 import math

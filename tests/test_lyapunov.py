@@ -33,8 +33,8 @@ def benettin_reference(trajectories=32, transient=150.0, periods=48, seed=3):
     that x(0) reaches, on both sides of the comparison.)"""
     rng = np.random.default_rng(seed)
     m = trajectories
-    state = np.concatenate([0.15 + 1e-3 * rng.standard_normal(m),
-                            0.1 + 1e-3 * rng.standard_normal(m), np.ones(m), np.zeros(m)])  # fmt: skip
+    x, v = 0.15 + 1e-3 * rng.standard_normal(m), 0.1 + 1e-3 * rng.standard_normal(m)
+    state = np.concatenate([x, v, np.ones(m), np.zeros(m)])
     state = solve_ivp(_duffing, (0.0, transient), state, rtol=1e-10, atol=1e-12).y[:, -1]
     state[2 * m :] /= np.tile(np.hypot(state[2 * m : 3 * m], state[3 * m :]), 2)  # unit tangents
     logs = np.zeros(m)

@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from fomc.analysis.intervals import DEFAULT_MEMORY, t_interval
 from fomc.engine.status import Status, describe
 from fomc.errors import FomcInputError
 from fomc.io.json_output import plain, write_atomic, write_json
@@ -167,6 +168,160 @@ def _correlation(x: np.ndarray, y: np.ndarray) -> float:
     if sx == 0 or sy == 0:
         return 0.0
     return float(np.mean((x - x.mean()) * (y - y.mean())) / (sx * sy))
+
+
+@dataclass(frozen=True)
+class ZeroOneVerdict:
+    """The 0-1 test over independent trajectories: K of each, their spread, and a verdict of three.
+
+    ``verdict``: "chaotic" when the central ``coverage`` of the K values (from the
+    (1 - coverage) / 2 to the (1 + coverage) / 2 quantile) lies at or above ``threshold``,
+    "regular" when it lies below, "undecided" when it straddles the threshold (or too few
+    trajectories reached the end); ``reason`` says which, with the numbers."""
+
+    verdict: str  # "chaotic", "regular", "undecided"
+    reason: str
+    k_values: tuple[float, ...]  # per trajectory that reached the end
+    k_median: float
+    k_mean: float
+    k_mean_interval: tuple[float, float]  # Student's t interval of the mean, 95 %
+    k_range: tuple[float, float]  # the central `coverage` of the K values
+    coverage: float
+    threshold: float
+    trajectories: int
+    stopped: int
+    n_samples: int  # per series (0 when the series were given)
+    sample_interval: float  # [s] (nan when the series were given)
+    settings: dict[str, Any] = field(default_factory=dict)
+    starts: Any = field(default=None, repr=False, compare=False)  # states at the transient
+
+    def to_dict(self) -> dict[str, Any]:
+        return plain({k: v for k, v in asdict(self).items() if k != "starts"})
+
+
+def zero_one_verdict(
+    k_values: Any,
+    *,
+    threshold: float = 0.5,
+    coverage: float = 0.8,
+    stopped: int = 0,
+    n_samples: int = 0,
+    sample_interval: float = float("nan"),
+    min_trajectories: int = 5,
+    settings: dict | None = None,
+    starts: Any = None,
+) -> ZeroOneVerdict:
+    """Three verdicts from the K of independent trajectories (:class:`ZeroOneVerdict`'s rule)."""
+
+    ks = np.asarray(k_values, dtype=np.float64).ravel()
+    ks = ks[np.isfinite(ks)]
+    if not 0 < coverage < 1:
+        raise FomcInputError("coverage", coverage, "0 < coverage < 1")
+    nan = float("nan")
+    if ks.size:
+        low, high = (float(q) for q in np.quantile(ks, [(1 - coverage) / 2, (1 + coverage) / 2]))
+        mean, half, _ = t_interval(ks, 0.95) if ks.size > 1 else (float(ks[0]), nan, nan)
+        median = float(np.median(ks))
+    else:
+        low = high = mean = half = median = nan
+    share = f"{100 * coverage:.0f} %"
+    spread = (f"K over {ks.size} trajectories: median {median:.2f}, central {share} "
+              f"[{low:.2f}, {high:.2f}]")  # fmt: skip
+    if ks.size < min_trajectories:
+        verdict = "undecided"
+        reason = (f"only {ks.size} trajectories reached the end ({stopped} stopped), fewer than "
+                  f"{min_trajectories}: no verdict from the 0-1 test")  # fmt: skip
+    elif low >= threshold:
+        verdict = "chaotic"
+        reason = f"{spread}, all of it >= {threshold:g}: chaotic"
+    elif high < threshold:
+        verdict = "regular"
+        reason = f"{spread}, all of it < {threshold:g}: regular"
+    else:
+        verdict = "undecided"
+        reason = (f"{spread} straddles the threshold {threshold:g}: undecided (a longer series, "
+                  f"another sampling or another instrument must decide)")  # fmt: skip
+    return ZeroOneVerdict(
+        verdict=verdict, reason=reason, k_values=tuple(float(k) for k in ks), k_median=median,
+        k_mean=mean, k_mean_interval=(mean - half, mean + half), k_range=(low, high),
+        coverage=coverage, threshold=threshold, trajectories=int(ks.size), stopped=stopped,
+        n_samples=n_samples, sample_interval=sample_interval, settings=settings or {},
+        starts=starts,
+    )  # fmt: skip
+
+
+def zero_one_spread(
+    plant: Plant,
+    *,
+    alpha: float,
+    constants: Any = None,
+    theta: Any = None,
+    initial_state: Any = None,
+    dt: float | None = None,
+    t_end: float = 600.0,
+    transient: float = 300.0,
+    trajectories: int = 16,
+    spread: float = 1e-3,
+    seed: int = 20261215,
+    threshold: float = 0.5,
+    coverage: float = 0.8,
+    min_samples: int = 100,
+    period: float | None = None,
+    memory: Any = None,
+) -> ZeroOneVerdict:
+    """The 0-1 test on ``trajectories`` open-loop trajectories from x(0) + ``spread`` z_b (z_b a
+    standard normal draw from (seed, b), the starts of :func:`fomc.analysis.lyapunov.
+    lyapunov_exponent`'s seed run), in one engine call; x1 over [transient, t_end] sampled as in
+    :func:`chaos_test` (a quarter of the mean oscillation period, over all trajectories); the
+    verdict of :func:`zero_one_verdict`. ``starts`` of the result: the states at the first
+    forcing period >= ``transient`` (windows' starts for the Lyapunov estimate)."""
+    alpha = _finite("alpha", alpha)
+    if not 0 < alpha <= 1:
+        raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
+    if not (isinstance(trajectories, int) and trajectories >= 2):
+        raise FomcInputError("trajectories", trajectories, "an integer >= 2")
+    constants = named_values("constants", plant.constant_names, plant.constants, constants)
+    theta = named_values("theta", plant.theta_names, plant.theta, theta)
+    x0 = np.array(plant.initial_state if initial_state is None else initial_state, dtype=float)
+    if x0.shape != (plant.n,) or not np.all(np.isfinite(x0)):
+        raise FomcInputError("initial_state", initial_state, f"{plant.n} finite numbers")
+    t_end, transient = _finite("t_end", t_end), _finite("transient", transient)
+    t_f = forcing_period(plant, constants, period)
+    if not 0 <= transient <= t_end - 4 * t_f:
+        raise FomcInputError("transient", transient,
+                             "0 <= transient <= t_end - 4 forcing periods")  # fmt: skip
+    dt_used, steps_per_period, save_every = _grid(t_f, default_dt(plant) if dt is None else dt)
+    per_period = steps_per_period // save_every
+    offsets = np.stack([
+        np.random.default_rng(np.random.SeedSequence([seed, b, 0])).standard_normal(plant.n)
+        for b in range(trajectories)
+    ])  # fmt: skip
+    solution = _run_open_loop(
+        plant, x0[None] + spread * offsets, theta, constants, alpha=alpha, dt=dt_used,
+        t_end=t_end, save_every=save_every, memory=DEFAULT_MEMORY if memory is None else memory,
+    )  # fmt: skip
+    t, x = solution.t, solution.y[:, :, : plant.n]
+    ok = (solution.status == Status.OK) & np.all(np.isfinite(x[:, -1]), axis=1)
+    first = math.ceil((transient - 1e-9) / t_f) * per_period
+    velocity = plant.n - 1 if plant.n > 1 else 0
+    periods = [_oscillation_period(t[first:], x[b, first:, velocity]) for b in np.nonzero(ok)[0]]
+    oscillation = float(np.nanmedian(periods)) if np.isfinite(periods).any() else float("nan")
+    stride = _stride(oscillation / 4, t_f, per_period)
+    available = x.shape[1] - first
+    if available // stride < min_samples:
+        finer = [
+            d for d in range(stride, 0, -1) if stride % d == 0 and available // d >= min_samples
+        ]
+        stride = finer[0] if finer else 1
+    ks = [zero_one_test(x[b, first::stride, 0]).k for b in np.nonzero(ok)[0]]
+    return zero_one_verdict(
+        ks, threshold=threshold, coverage=coverage, stopped=int((~ok).sum()),
+        n_samples=int(x[0, first::stride, 0].size), sample_interval=stride * save_every * dt_used,
+        settings=dict(alpha=alpha, dt=dt_used, t_end=float(t[-1]), transient=transient,
+                      spread=spread, seed=seed, oscillation_period=oscillation,
+                      memory=solution.memory),
+        starts=x[:, first, :],
+    )  # fmt: skip
 
 
 # ------------------------------------------------------------------------- Poincare sections

@@ -38,14 +38,11 @@ from typing import Any
 
 import numpy as np
 
+from fomc.analysis.intervals import DEFAULT_MEMORY, t_interval
 from fomc.errors import FomcInputError
 from fomc.io.json_output import plain
 from fomc.model.plants.base import Plant, named_values
 from fomc.model.setup import default_dt
-
-#: the memory of both engine calls unless asked otherwise: compressed (its error at 1e-10 is
-#: the same for a base and its partners, so their difference keeps it only to O(separation))
-DEFAULT_MEMORY = {"kind": "compressed", "tolerance": 1e-10}
 
 
 @dataclass(frozen=True)
@@ -91,18 +88,6 @@ def unit_directions(n: int, count: int, seed: int, index: int) -> np.ndarray:
     rng = np.random.default_rng(np.random.SeedSequence([seed, index, 1]))
     z = rng.standard_normal((count, n))
     return z / np.linalg.norm(z, axis=1, keepdims=True)
-
-
-def t_interval(values: np.ndarray, confidence: float) -> tuple[float, float, float]:
-    """(mean, half width, standard error) of Student's t interval of the mean of ``values``."""
-    from scipy.stats import t as student
-
-    values = np.asarray(values, dtype=np.float64)
-    mean = float(np.mean(values))
-    if values.size < 2:
-        return mean, float("nan"), float("nan")
-    error = float(np.std(values, ddof=1) / math.sqrt(values.size))
-    return mean, float(student.ppf(0.5 + confidence / 2, values.size - 1) * error), error
 
 
 def _check(name: str, value: Any, low: float, high: float, text: str) -> float:

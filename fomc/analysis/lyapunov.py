@@ -164,7 +164,7 @@ def lyapunov_exponent(
         points = np.array(starts, dtype=float)
         if points.ndim != 2 or points.shape[1] != n or not np.all(np.isfinite(points)):
             raise FomcInputError("starts", "an array", f"(bases, {n}) finite numbers")
-        bases, seed_time = points.shape[0], 0.0
+        bases = points.shape[0]  # seed_time: recorded only (how the starts were reached)
         stopped_seed = np.zeros(bases, dtype=bool)
     good = points[~stopped_seed]
     size = max(float(np.sqrt(np.sum(np.var(good, axis=0)))) if good.shape[0] > 1 else 1.0, 1e-6)

@@ -33,8 +33,10 @@ def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="is the open loop chaotic? (Lyapunov exponent, 0-1 test, section) + bifurcation",
         description=(
             "Test the open loop (u = 0, no disturbance) of a plant for chaos from x(0) and, with "
-            "--sweep, draw a stroboscopic bifurcation diagram. Writes verdict.json (and "
-            "bifurcation_NAME.png/.csv) under --out."
+            "--sweep, draw a stroboscopic bifurcation diagram. Also measures, with intervals "
+            "from independent trajectories, the largest Lyapunov exponent (windows started on "
+            "the attractor) and the 0-1 test's K (three verdicts). Writes verdict.json, "
+            "instruments.png (and bifurcation_NAME.png/.csv) under --out."
         ),
     )
     parser.add_argument("--system", required=True, help="plant name (duffing, gyro)")
@@ -71,6 +73,23 @@ def configure_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--dt", type=real, default=None, help="step [s] (default the plant's, 0.005; adjusted)"
     )
     parser.add_argument("--pairs", type=whole, default=3, help="nearby pairs for the Lyapunov fit")
+    parser.add_argument(
+        "--trajectories",
+        type=whole,
+        default=16,
+        help="independent trajectories of the 0-1 test and windows of the Lyapunov estimate (16)",
+    )
+    parser.add_argument(
+        "--window",
+        type=real,
+        default=60.0,
+        help="length of each Lyapunov window [s] (60; fitted from one forcing period on)",
+    )
+    parser.add_argument(
+        "--no-instruments",
+        action="store_true",
+        help="skip the spread instruments (0-1 test over trajectories, windowed Lyapunov)",
+    )
     parser.add_argument(
         "--sweep-t-end", type=real, default=400.0, help="bifurcation final time [s] (400)"
     )
@@ -122,10 +141,14 @@ def parse_sweep(text: str, allowed: Sequence[str]) -> tuple[str, np.ndarray]:
 #: fit averages their slopes (the default is 3).
 MAX_PAIRS = 64
 COMMAND = "chaos"
+#: The most independent trajectories of the 0-1 test (each window of the Lyapunov estimate adds
+#: three: a base and two partners).
+MAX_TRAJECTORIES = 256
 #: Library field -> the option of ``fomc chaos`` that sets it.
 OPTIONS = {"alpha": "--alpha", "t_end": "--t-end", "transient": "--transient", "dt": "--dt",
            "pairs": "--pairs", "initial_state": "--x0", "constants": "--set",
-           "theta": "--set"}  # fmt: skip
+           "theta": "--set", "trajectories": "--trajectories", "bases": "--trajectories",
+           "window": "--window"}  # fmt: skip
 
 
 def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, args,
@@ -148,6 +171,7 @@ def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, ar
         for value in x0:
             number("--x0", value, low=-limits.MAX_STATE, high=limits.MAX_STATE)
     integer("--pairs", args.pairs, 2, MAX_PAIRS)
+    integer("--trajectories", args.trajectories, 2, MAX_TRAJECTORIES)
     periods = [forcing_period(plant, list(constants.values()))]
     if sweep is not None:
         name, values = sweep
@@ -171,6 +195,10 @@ def _check_grid(plant: Plant, constants: dict, theta: dict, alpha: float, x0, ar
     if sweep is not None:
         horizons.append(("--sweep-t-end", "--sweep-transient", args.sweep_t_end,
                          args.sweep_transient, 1))  # fmt: skip
+    if not args.no_test and not args.no_instruments:
+        number("--window", args.window, low=2 * longest, high=limits.MAX_STEPS * dt)
+        limits.check_steps("--window", args.window, step_count(args.window, dt), dt,
+                           full_memory=True)  # fmt: skip
     for end_option, transient_option, t_end, transient, forcing_periods in horizons:
         number(end_option, t_end, low=dt, high=limits.MAX_STEPS * dt)
         # the open-loop runs keep full memory
@@ -224,6 +252,8 @@ def prepare_command(args: argparse.Namespace, stream: Any = None):
     out = claim(Path(args.out) if args.out is not None else Path("runs/chaos") / plant.name,
                 COMMAND)  # fmt: skip
     planned = [] if args.no_test else ["verdict.json"]
+    if not args.no_test and not args.no_instruments:
+        planned.append("instruments.png")
     if sweep is not None:
         planned += [f"bifurcation_{sweep[0]}.png", f"bifurcation_{sweep[0]}.csv"]
 
@@ -261,8 +291,18 @@ def _run(plant, scenario_name, alpha, constants, theta, x0, sweep, args, out, pl
         )
         document = verdict.to_dict()
         document["scenario"] = scenario_name
+        instruments = None
+        if not args.no_instruments:
+            instruments = _instruments(plant, alpha, constants, theta, x0, args, stream)
+            document["zero_one_spread"] = instruments[0].to_dict()
+            document["lyapunov_windows"] = instruments[1] and instruments[1].to_dict()
         out.begin(planned)
         written.append(write_json(out.path / "verdict.json", document))
+        if instruments is not None:
+            from fomc.plots.chaos import plot_instruments
+
+            written.append(plot_instruments(*instruments, out.path / "instruments.png",
+                                            title=f"{plant.name}, alpha = {alpha:g}"))  # fmt: skip
     if sweep is not None:
         from fomc.plots.chaos import plot_bifurcation
 
@@ -282,6 +322,32 @@ def _run(plant, scenario_name, alpha, constants, theta, x0, sweep, args, out, pl
     for path in out.finish(written):
         print(f"wrote {path}", file=stream)
     return 0
+
+
+def _instruments(plant, alpha, constants, theta, x0, args, stream):
+    """The 0-1 test over ``--trajectories`` independent trajectories (one engine call), then the
+    Lyapunov windows started from their states at the transient (a second call)."""
+    from fomc.analysis.chaos import zero_one_spread
+    from fomc.analysis.lyapunov import lyapunov_exponent
+
+    spread = zero_one_spread(
+        plant, alpha=alpha, constants=constants, theta=theta, initial_state=x0, dt=args.dt,
+        t_end=args.t_end, transient=args.transient, trajectories=args.trajectories,
+    )  # fmt: skip
+    print(f"0-1 test over {args.trajectories} trajectories: {spread.verdict}: {spread.reason}",
+          file=stream)  # fmt: skip
+    ok = np.all(np.isfinite(spread.starts), axis=1)
+    if ok.sum() < 2:  # a trajectory that stopped is data: no windows to start from
+        print(f"Lyapunov exponent: no windows ({int((~ok).sum())} of {ok.size} trajectories "
+              f"stopped before t = {args.transient:g} s)", file=stream)  # fmt: skip
+        return spread, None
+    windows = lyapunov_exponent(
+        plant, alpha=alpha, constants=constants, theta=theta, dt=args.dt,
+        starts=spread.starts[ok], window=args.window, seed_time=args.transient,
+    )  # fmt: skip
+    print(f"Lyapunov exponent, windows from the states at t = {args.transient:g} s: "
+          f"{windows.describe()}", file=stream)  # fmt: skip
+    return spread, windows
 
 
 def run_command(args: argparse.Namespace, stream: Any = None) -> int:

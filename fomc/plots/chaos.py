@@ -1,5 +1,7 @@
-"""Figure of ``fomc chaos --sweep``: a bifurcation diagram, x1 sampled stroboscopically against
-the swept parameter (the data: :class:`fomc.analysis.chaos.BifurcationResult`)."""
+"""Figures of ``fomc chaos``: with ``--sweep`` a bifurcation diagram, x1 sampled stroboscopically
+against the swept parameter (the data: :class:`fomc.analysis.chaos.BifurcationResult`); and the
+spread instruments, K per trajectory and the Lyapunov exponent per window
+(:class:`fomc.analysis.chaos.ZeroOneVerdict`, :class:`fomc.analysis.lyapunov.LyapunovEstimate`)."""
 
 from pathlib import Path
 
@@ -39,5 +41,45 @@ def plot_bifurcation(result, path: str | Path, *, title: str | None = None) -> P
         ),
     )  # fmt: skip
     write_atomic(path, lambda temporary: figure.savefig(temporary, dpi=150, format="png"))
+    plt.close(figure)
+    return path
+
+
+def plot_instruments(spread, windows, path: str | Path, *, title: str | None = None) -> Path:
+    """The spread instruments of ``fomc chaos``: the 0-1 test's K per trajectory against its
+    threshold, with the central range the verdict reads (``spread``, a ZeroOneVerdict), and the
+    Lyapunov exponent per window with its interval (``windows``, a LyapunovEstimate or None)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    ks = np.asarray(spread.k_values)
+    left.plot(np.arange(ks.size), ks, "o", color="k", markersize=4)
+    left.axhline(spread.threshold, color="C3", linestyle="--",
+                 label=f"threshold {spread.threshold:g}")  # fmt: skip
+    low, high = spread.k_range
+    if np.isfinite(low):
+        left.axhspan(low, high, color="C0", alpha=0.2,
+                     label=f"central {100 * spread.coverage:.0f} %")  # fmt: skip
+    left.set(xlabel="trajectory", ylabel="K", ylim=(-0.1, 1.1),
+             title=f"0-1 test: {spread.verdict}")  # fmt: skip
+    left.legend(loc="best", fontsize=8)
+    if windows is not None and windows.slopes:
+        slopes = np.asarray(windows.slopes)
+        right.hist(slopes, bins=max(5, min(30, slopes.size // 2)), color="0.6")
+        right.axvline(windows.exponent, color="k", label=f"mean {windows.exponent:.3g} 1/s")
+        a, b = windows.interval
+        if np.isfinite(a):
+            right.axvspan(a, b, color="C0", alpha=0.3,
+                          label=f"{100 * windows.confidence:.0f} % interval")  # fmt: skip
+        right.axvline(0.0, color="C3", linestyle="--")
+        right.legend(loc="best", fontsize=8)
+        right.set(xlabel="slope of mean ln separation per window [1/s]", ylabel="windows",
+                  title=f"largest Lyapunov exponent, {windows.used} windows")  # fmt: skip
+    else:
+        right.text(0.5, 0.5, "no windows", ha="center", va="center", transform=right.transAxes)
+        right.set_axis_off()
+    if title:
+        figure.suptitle(title)
+    write_atomic(path, lambda temporary: figure.savefig(temporary, dpi=120, format="png"))
     plt.close(figure)
     return path

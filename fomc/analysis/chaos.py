@@ -210,8 +210,10 @@ def zero_one_verdict(
     min_trajectories: int = 5,
     settings: dict | None = None,
     starts: Any = None,
+    caveat: str | None = None,
 ) -> ZeroOneVerdict:
-    """Three verdicts from the K of independent trajectories (:class:`ZeroOneVerdict`'s rule)."""
+    """Three verdicts from the K of independent trajectories (:class:`ZeroOneVerdict`'s rule).
+    ``caveat``: why the series cannot be trusted (then "undecided", whatever K says)."""
 
     ks = np.asarray(k_values, dtype=np.float64).ravel()
     ks = ks[np.isfinite(ks)]
@@ -231,6 +233,9 @@ def zero_one_verdict(
         verdict = "undecided"
         reason = (f"only {ks.size} trajectories reached the end ({stopped} stopped), fewer than "
                   f"{min_trajectories}: no verdict from the 0-1 test")  # fmt: skip
+    elif caveat:
+        verdict = "undecided"
+        reason = f"{spread}, but {caveat}: undecided"
     elif low >= threshold:
         verdict = "chaotic"
         reason = f"{spread}, all of it >= {threshold:g}: chaotic"
@@ -308,11 +313,17 @@ def zero_one_spread(
     oscillation = float(np.nanmedian(periods)) if np.isfinite(periods).any() else float("nan")
     stride = _stride(oscillation / 4, t_f, per_period)
     available = x.shape[1] - first
+    caveat = None
     if available // stride < min_samples:
         finer = [
             d for d in range(stride, 0, -1) if stride % d == 0 and available // d >= min_samples
         ]
-        stride = finer[0] if finer else 1
+        wanted, stride = stride, finer[0] if finer else 1
+        # finer sampling is oversampling, which drives K towards 0 even for chaos
+        caveat = (f"[{transient:g}, {t_end:g}] s holds {available // wanted} samples a quarter of "
+                  f"the oscillation period apart, fewer than {min_samples}, and the series "
+                  f"sampled finer is oversampled (K falls towards 0 even for chaos): a longer "
+                  f"horizon is needed")  # fmt: skip
     ks = [zero_one_test(x[b, first::stride, 0]).k for b in np.nonzero(ok)[0]]
     return zero_one_verdict(
         ks, threshold=threshold, coverage=coverage, stopped=int((~ok).sum()),
@@ -320,7 +331,7 @@ def zero_one_spread(
         settings=dict(alpha=alpha, dt=dt_used, t_end=float(t[-1]), transient=transient,
                       spread=spread, seed=seed, oscillation_period=oscillation,
                       memory=solution.memory),
-        starts=x[:, first, :],
+        starts=x[:, first, :], caveat=caveat,
     )  # fmt: skip
 
 

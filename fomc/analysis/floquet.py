@@ -6,7 +6,9 @@ state: +-e_i for each coordinate i (central differences) and ``directions`` rand
 drawn from (seed, j). For each copy, D_j(k) is the largest ||x_j(t) - x_base(t)|| over period k
 (the plant's states); its growth per period is D_j(k + 1) / D_j(k). Periods are used from
 ``skip`` + 1 on (the first ones align the perturbation with its slowest-decaying or fastest-growing
-direction) and only while every D_j stays below ``linear_limit`` (the linear range). Then:
+direction) and only while every D_j stays below ``linear_limit`` (the linear range) and the base is
+on a periodic solution (within ``orbit_tolerance`` of ``orbit``, or T-periodic to that
+tolerance). Then:
 
 - ``growth``: the per-period factor exp(b) of the worst direction, b the least-squares slope of
   ln D_j(k) on k over the periods used (the largest over the directions); ``interval``: exp of
@@ -96,6 +98,7 @@ def orbit_stability(
     directions: int = 16,
     separation: float = 1e-7,
     linear_limit: float = 1e-3,
+    orbit_tolerance: float = 0.05,
     neutral_tolerance: float = 0.01,
     seed: int = 20261215,
     memory: Any = "full",
@@ -151,9 +154,23 @@ def orbit_stability(
     largest = np.max(blocks, axis=2)
     finite = np.all(np.isfinite(largest), axis=0)
     size = max(1.0, float(np.max(np.abs(x[0][np.all(np.isfinite(x[0]), axis=1)]))))
-    linear = finite & (np.max(largest, axis=0) <= linear_limit * size)
-    last = int(np.argmin(linear)) if not linear.all() else k_max  # periods 1..last are linear
+    in_range = finite & (np.max(largest, axis=0) <= linear_limit * size)
+    # the base on a periodic solution in period k: within orbit_tolerance of x* (when given) or
+    # T-periodic to it (||x(t) - x(t - T)|| over period k, k >= 2)
+    base = x[0, 1 : k_max * per_period + 1].reshape(k_max, per_period, n)
+    near = np.zeros(k_max, dtype=bool)
+    if orbit is not None:
+        reference = orbit(solution.t[1 : k_max * per_period + 1])[:, :n].reshape(base.shape)
+        near |= np.max(np.linalg.norm(base - reference, axis=2), axis=1) <= orbit_tolerance
+    if k_max > 1:
+        repeat = np.max(np.linalg.norm(base[1:] - base[:-1], axis=2), axis=1)
+        near[1:] |= repeat <= orbit_tolerance
     first = skip + 1
+    # periods first..last are used: all of 1..last in the linear range, first..last on the solution
+    ok = in_range & np.concatenate([np.ones(first - 1, dtype=bool), near[first - 1 :]])
+    last = int(np.argmin(ok)) if not ok.all() else k_max
+    # memoryless loops: the state at T alone determines the future
+    monodromy = alpha == 1.0 and settings.name in MEMORYLESS
     nan = float("nan")
     multipliers: tuple[complex, ...] = ()
     t_index = per_period  # t = T
@@ -161,18 +178,25 @@ def orbit_stability(
         one_period = (x[1 : n + 1, t_index] - x[n + 1 : 2 * n + 1, t_index]).T / (2 * separation)
         multipliers = tuple(complex(m) for m in sorted(np.linalg.eigvals(one_period), key=abs,
                                                        reverse=True))  # fmt: skip
-    # memoryless loops: the state at T alone determines the future
-    monodromy = alpha == 1.0 and settings.name in MEMORYLESS
     memoryless = "the Floquet multipliers" if monodromy else "of the one-period map"
     if last - first < 1:
         growth, low, high, spread = nan, nan, nan, (nan, nan)
         per_direction: tuple[float, ...] = ()
-        classification = "expanding" if last < k_max else "neutral"
-        reason = (
-            f"the perturbations left the linear range (> {linear_limit:g}) by period {last + 1}, "
-            f"before two periods after the first {skip} could be compared"
-            + (": expanding" if last < k_max else ": no verdict (neutral)")
-        )
+        radius = max(abs(m) for m in multipliers) if multipliers else nan
+        if last < k_max and not in_range[last]:
+            why = f"the perturbations left the linear range (> {linear_limit:g})"
+        else:
+            why = (f"the base left the periodic solution (farther than {orbit_tolerance:g} from "
+                   f"x* and not T-periodic to it)")  # fmt: skip
+        why = (f"{why} by period {last + 1}, before two periods after the first {skip} could be "
+               f"compared; from the first period only, the one-period map's largest multiplier "
+               f"has |mu| = {radius:.4g}")  # fmt: skip
+        if radius > 1 + neutral_tolerance:
+            classification, reason = "expanding", f"{why} > 1: expanding"
+        elif radius < 1 - neutral_tolerance and monodromy:
+            classification, reason = "contracting", f"{why} < 1: contracting"
+        else:
+            classification, reason = "neutral", f"{why}: no verdict (neutral)"
     else:
         k = np.arange(first, last + 1, dtype=np.float64)  # periods first..last
         logs = np.log(largest[:, first - 1 : last])
@@ -184,10 +208,10 @@ def orbit_stability(
         low, high = math.exp(slopes[worst] - half), math.exp(slopes[worst] + half)
         spread = (float(per.min()), float(per.max()))
         per_direction = tuple(float(v) for v in per)
-        band = f"[{low:.5g}, {high:.5g}]"
-        words = (f"perturbations in {per.size} directions change by x{growth:.5g} a period at "
+        band = f"[{low:.6g}, {high:.6g}]"
+        words = (f"perturbations in {per.size} directions change by x{growth:.6g} a period at "
                  f"worst (95 % interval {band}, ln D(k) fitted on k = {first}..{last}, directions "
-                 f"x{spread[0]:.5g} to x{spread[1]:.5g})")  # fmt: skip
+                 f"x{spread[0]:.6g} to x{spread[1]:.6g})")  # fmt: skip
         if high < 1 - neutral_tolerance:
             classification = "contracting"
             reason = f"{words}: below 1 - {neutral_tolerance:g}: contracting"
@@ -244,3 +268,65 @@ def _complex(value: complex) -> str:
     if abs(value.imag) < 1e-12 * max(1.0, abs(value)):
         return f"{value.real:.5g}"
     return f"{value.real:.4g}{value.imag:+.4g}i"
+
+
+#: the closed loops :func:`stability_of_search` measures on the target, with (periods, skip):
+#: Pyragas converges slowly (its growth is about x0.95 a period on the paper's Duffing), so its
+#: perturbations are followed longer before the fit
+CLOSED_LOOPS = {"pyragas": (40, 20), "linear": (40, 20), "adaptive": (40, 20)}
+
+
+def stability_of_search(
+    plant: Plant, search: Any, *, dt: float | None = None, memory: Any = None,
+    closed_loops: Any = None,
+) -> list[OrbitStability]:
+    """The open loop's stability on every orbit of ``search`` (an
+    :class:`fomc.orbits.search.OrbitSearch`: 6 periods, the first skipped), then each closed loop
+    of ``closed_loops`` (default :data:`CLOSED_LOOPS`, default settings, no disturbance, the true
+    theta the search's) on its target, if it has one."""
+    from fomc.analysis.intervals import DEFAULT_MEMORY
+    from fomc.model.controllers import controller_class
+    from fomc.model.controllers.base import Context
+
+    memory = DEFAULT_MEMORY if memory is None else memory
+    common = dict(alpha=search.alpha, period=search.period, theta=search.theta,
+                  constants=search.constants, dt=search.dt if dt is None else dt,
+                  memory=memory)  # fmt: skip
+    results = []
+    for found in search.orbits:
+        start = found.orbit(np.array([0.0]))[0, : plant.n]
+        results.append(orbit_stability(plant, initial_state=start, orbit=found.orbit, periods=6,
+                                       skip=1, **common))  # fmt: skip
+    if search.target_index is not None:
+        target = search.orbits[search.target_index].orbit
+        context = Context(orbit=target, alpha=search.alpha, nominal_theta=search.theta,
+                          constants=search.constants)  # fmt: skip
+        start = target(np.array([0.0]))[0, : plant.n]
+        loops = CLOSED_LOOPS if closed_loops is None else closed_loops
+        for name, (periods, skip) in loops.items():
+            results.append(orbit_stability(
+                plant, controller_class(name)(), initial_state=start, orbit=target,
+                context=context, periods=periods, skip=skip, directions=8, **common,
+            ))  # fmt: skip
+    return results
+
+
+def stability_table(search: Any, results: list[OrbitStability]) -> str:
+    """The lines ``fomc upo`` prints: a row per orbit (open loop), then per closed loop."""
+    lines = ["orbit stability (growth of perturbations per period, worst of the directions; "
+             "fomc.analysis.floquet):",
+             "  #  loop      class        growth/period  95 % interval      multipliers "
+             "(one-period map)    base: distance to x*, periodicity"]  # fmt: skip
+    for index, result in enumerate(results):
+        where = f"{index:2d}" if index < len(search.orbits) else f"*{search.target_index}"
+        multipliers = ", ".join(_complex(m) for m in result.multipliers)
+        low, high = result.interval
+        lines.append(
+            f" {where}  {result.controller:8s}  {result.classification:11s}  "
+            f"{result.growth:13.6g}  [{low:.6g}, {high:.6g}]  {multipliers:28s}  "
+            f"{result.base_distance:.2e}, {result.base_periodicity:.2e}"
+        )
+    lines.append("(*: the target, held by each closed loop from x*(0), control on from t = 0, "
+                 "no disturbance. multipliers are Floquet multipliers only at a = 1 for a loop "
+                 "without memory)")  # fmt: skip
+    return "\n".join(lines)

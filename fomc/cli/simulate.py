@@ -276,7 +276,7 @@ UPO_OPTIONS = {"alpha": "--alpha", "period": "--period", "dt": "--period",
                "harmonics": "--harmonics", "orbit_rule": "--rule",
                "constants": "--set constants", "theta": "--set theta"}  # fmt: skip
 UPO_COMMAND = "upo"
-UPO_FILES = ("orbits.json", "orbits.png")
+UPO_FILES = ("orbits.json", "orbits.png", "stability.json")
 
 
 def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
@@ -310,12 +310,18 @@ def prepare_upo(args: argparse.Namespace) -> Callable[[], int]:
             constants=setup.constants, harmonics=setup.harmonics, rule=setup.orbit_rule,
             rule_field="--rule", dt=setup.dt_requested, use_cache=not args.no_cache,
         )  # fmt: skip
+        from fomc.analysis.floquet import stability_of_search, stability_table
+
         print(search.table())
         if search.from_cache:
             print("(from the cache; --no-cache recomputes)")
+        stability = stability_of_search(plant, search)
+        print(stability_table(search, stability))
         out.begin(UPO_FILES)
         written = [write_json(out.path / "orbits.json", search.to_dict(), indent=1),
-                   plot_orbits(search, out.path / "orbits.png")]  # fmt: skip
+                   plot_orbits(search, out.path / "orbits.png"),
+                   write_json(out.path / "stability.json",
+                              [result.to_dict() for result in stability], indent=1)]  # fmt: skip
         for path in out.finish(written):
             print(f"wrote {path}")
         return 0 if search.target_index is not None else 1

@@ -69,6 +69,6 @@ def test_batched_run_on_the_duffing(tmp_path):
     assert chaotic.verdict == "chaotic", chaotic.reason
     assert chaotic.trajectories == 8 and chaotic.starts.shape == (8, 2)
     regular = chaos.zero_one_spread(duffing, alpha=1.0, theta={"theta3": 0.5}, trajectories=6,
-                                    t_end=300.0, transient=150.0)  # fmt: skip
+                                    t_end=360.0, transient=150.0)  # fmt: skip
     assert regular.verdict == "regular", regular.reason
     assert "starts" not in regular.to_dict()

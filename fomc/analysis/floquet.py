@@ -281,7 +281,7 @@ def stability_of_search(
     closed_loops: Any = None,
 ) -> list[OrbitStability]:
     """The open loop's stability on every orbit of ``search`` (an
-    :class:`fomc.orbits.search.OrbitSearch`: 6 periods, the first skipped), then each closed loop
+    :class:`fomc.orbits.search.OrbitSearch`: 12 periods, the first skipped), then each closed loop
     of ``closed_loops`` (default :data:`CLOSED_LOOPS`, default settings, no disturbance, the true
     theta the search's) on its target, if it has one."""
     from fomc.analysis.intervals import DEFAULT_MEMORY
@@ -295,7 +295,7 @@ def stability_of_search(
     results = []
     for found in search.orbits:
         start = found.orbit(np.array([0.0]))[0, : plant.n]
-        results.append(orbit_stability(plant, initial_state=start, orbit=found.orbit, periods=6,
+        results.append(orbit_stability(plant, initial_state=start, orbit=found.orbit, periods=12,
                                        skip=1, **common))  # fmt: skip
     if search.target_index is not None:
         target = search.orbits[search.target_index].orbit

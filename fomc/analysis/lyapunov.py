@@ -9,8 +9,7 @@ the windows *side by side* instead of one after the other:
 
 1. **Starts on the attractor**: ``bases`` trajectories from x(0) + ``spread`` z_b (z_b a standard
    normal draw from (seed, b)) are marched over ``seed_time``; chaos spreads them over the
-   attractor and their final states are the windows' starts (one engine call). Their spread gives
-   the attractor's size.
+   attractor and their final states are the windows' starts (one engine call).
 2. **The windows** (a second, single engine call): each start b is a base trajectory and
    ``partners`` copies displaced by ``separation`` in directions drawn from (seed, b, j), all of
    them marched from t = 0 over ``window``. A fresh small perturbation at each window's start is
@@ -19,7 +18,9 @@ the windows *side by side* instead of one after the other:
 3. **The slope**: per base, the mean over its partners of ln(d(t) / separation), fitted by least
    squares on t over [``fit_start``, t_end_b]: ``fit_start`` skips the alignment of the random
    direction with the growing one, t_end_b is ``window`` or the first saved time any partner of
-   the base reaches ``saturation`` x the attractor's size (the end of the linear growth range).
+   the base reaches ``saturation`` x the attractor's size (the median over bases of the RMS
+   distance of a base from its mean over the window; at least 1e3 x ``separation``): the end of
+   the linear growth range.
    A base whose fit range is shorter than a forcing period is not used (counted in ``saturated``).
 4. **The interval**: the exponent is the mean of the per-base slopes; its interval is Student's t
    interval of that mean over the bases (they are independent trajectories), at ``confidence``.
@@ -66,7 +67,7 @@ class LyapunovEstimate:
     separation: float
     window: float  # [s]
     seed_time: float  # [s]
-    attractor_size: float
+    attractor_size: float  # median over bases of the RMS distance from their mean
     method: str = "independent windows from points of the attractor (see fomc.analysis.lyapunov)"
     settings: dict[str, Any] = field(default_factory=dict)
 
@@ -166,8 +167,6 @@ def lyapunov_exponent(
             raise FomcInputError("starts", "an array", f"(bases, {n}) finite numbers")
         bases = points.shape[0]  # seed_time: recorded only (how the starts were reached)
         stopped_seed = np.zeros(bases, dtype=bool)
-    good = points[~stopped_seed]
-    size = max(float(np.sqrt(np.sum(np.var(good, axis=0)))) if good.shape[0] > 1 else 1.0, 1e-6)
 
     group = partners + 1
     initial = np.repeat(points, group, axis=0)
@@ -181,9 +180,14 @@ def lyapunov_exponent(
     y = solution.y[:, :, :n].reshape(bases, group, t.size, n)
     ok = (solution.status == 0).reshape(bases, group).all(axis=1) & ~stopped_seed
     gaps = np.linalg.norm(y[:, 1:] - y[:, :1], axis=3)  # (bases, partners, S)
+    # the attractor's size: the bases' motion over the window (median over bases of the RMS
+    # distance from their mean); the saturation level is at least 1e3 x the separation
+    motion = [np.sqrt(np.sum(np.var(y[b, 0], axis=0))) for b in np.nonzero(ok)[0]]
+    size = max(float(np.median(motion)) if motion else 1.0, 1e-6)
+    level = max(saturation * size, 1e3 * separation)
     slopes, growths, ends, saturated = [], [], [], 0
     for b in np.nonzero(ok)[0]:
-        above = np.nonzero(np.any(gaps[b] >= saturation * size, axis=0))[0]
+        above = np.nonzero(np.any(gaps[b] >= level, axis=0))[0]
         end = t[above[0] - 1] if above.size else t[-1]
         use = (t >= fit_start - 1e-12) & (t <= end + 1e-12)
         if end - fit_start < t_f - 1e-9 or use.sum() < 3:

@@ -28,7 +28,10 @@ tolerance). Then:
 A Caputo trajectory started at x*(0) lacks the orbit's past, so the base itself departs from the
 orbit (for an unstable open-loop orbit: it leaves it); ``base_distance`` (the base's largest
 distance from ``orbit`` over the last period used, when an orbit is given) says how far the
-periods measured are from the orbit.
+periods measured are from the orbit. When fewer than two periods after the first ``skip`` can be
+compared: "expanding" if the perturbations left the linear range, or if the base, within
+``orbit_tolerance`` of x* over period 1, left it (the orbit repels it); at a = 1 without memory
+the Floquet multipliers decide; otherwise "neutral", with the reason "no verdict".
 """
 
 import math
@@ -183,20 +186,27 @@ def orbit_stability(
         growth, low, high, spread = nan, nan, nan, (nan, nan)
         per_direction: tuple[float, ...] = ()
         radius = max(abs(m) for m in multipliers) if multipliers else nan
+        mu = f"the one-period map's largest multiplier has |mu| = {radius:.4g}"
+        compared = (f"by period {last + 1}, before two periods after the first {skip} could be "
+                    f"compared")  # fmt: skip
         if last < k_max and not in_range[last]:
-            why = f"the perturbations left the linear range (> {linear_limit:g})"
+            classification = "expanding"
+            reason = (f"the perturbations left the linear range (> {linear_limit:g}) {compared}: "
+                      f"expanding ({mu})")  # fmt: skip
+        elif monodromy:
+            classification = "expanding" if radius > 1 + neutral_tolerance else (
+                "contracting" if radius < 1 - neutral_tolerance else "neutral")  # fmt: skip
+            reason = (f"the base left the periodic solution {compared}; {mu}, a Floquet "
+                      f"multiplier here: {classification}")  # fmt: skip
+        elif near[0]:
+            classification = "expanding"
+            reason = (f"the base, within {orbit_tolerance:g} of x* over period 1, left it "
+                      f"{compared}: the orbit repels it: expanding ({mu})")  # fmt: skip
         else:
-            why = (f"the base left the periodic solution (farther than {orbit_tolerance:g} from "
-                   f"x* and not T-periodic to it)")  # fmt: skip
-        why = (f"{why} by period {last + 1}, before two periods after the first {skip} could be "
-               f"compared; from the first period only, the one-period map's largest multiplier "
-               f"has |mu| = {radius:.4g}")  # fmt: skip
-        if radius > 1 + neutral_tolerance:
-            classification, reason = "expanding", f"{why} > 1: expanding"
-        elif radius < 1 - neutral_tolerance and monodromy:
-            classification, reason = "contracting", f"{why} < 1: contracting"
-        else:
-            classification, reason = "neutral", f"{why}: no verdict (neutral)"
+            classification = "neutral"
+            reason = (f"no verdict (neutral): the base was not within {orbit_tolerance:g} of x* "
+                      f"over period 1 (a Caputo start lacks the orbit's past) and not on a "
+                      f"T-periodic solution {compared} ({mu})")  # fmt: skip
     else:
         k = np.arange(first, last + 1, dtype=np.float64)  # periods first..last
         logs = np.log(largest[:, first - 1 : last])

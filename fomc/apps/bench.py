@@ -22,13 +22,16 @@ Sections:
 4. two engine choices: one task per trajectory (B = 2 against B = 1) and the full memory's
    history layout (state-major, used, against time-major);
 5. both controllers as a study runs them (metrics observed in the kernel, the nominal UPO as
-   the reference), at the paper's horizon;
+   the reference), at the paper's horizon, against the previous design of the reference orbit
+   (its series evaluated at every step: the code path of an orbit that does not repeat after T,
+   measured on the same orbit with its period moved by 1e-9), the two in turn, best of three;
 6. the targets of the speed issue and of the fast-memory issue, each marked met or not (full run
    only);
 7. the compile time of every kernel timed above: its first launch after Taichi starts again on
    an empty disk cache of the bench's own (full run only).
 """
 
+import dataclasses
 import math
 import os
 import platform
@@ -151,7 +154,9 @@ def _pycaputo_rate(setup: _Setup, n_steps: int):
 
 class _Study:
     """Both controllers as a study runs them: metrics observed in the kernel, the nominal UPO as
-    the reference (and the linear controller's target)."""
+    the reference (and the linear controller's target). ``previous=True``: the same orbit with
+    its period moved by 1e-9 relative, which the table of one period no longer stands for, so
+    that the law and the observer evaluate its series at every step (the previous design)."""
 
     def __init__(self, setup: _Setup) -> None:
         from fomc.metrics import in_kernel as loop_metrics
@@ -164,19 +169,38 @@ class _Study:
             setup.plant, alpha=loop.alpha, period=loop.period, theta=loop.nominal_theta,
             constants=loop.constants, dt=loop.dt_requested,
         ).target  # fmt: skip
-        self.context = Context(orbit=orbit, alpha=loop.alpha, nominal_theta=loop.nominal_theta,
-                               constants=loop.constants)  # fmt: skip
-        settings = loop_metrics.MetricSettings(loop.tolerance, loop.steady_steps)
-        self.observe = loop_metrics.LoopMetrics(settings, orbit)
+        self.inputs = {}
+        for previous in (False, True):
+            reference = dataclasses.replace(orbit, period=orbit.period * (1 + 1e-9 * previous))
+            context = Context(orbit=reference, alpha=loop.alpha, nominal_theta=loop.nominal_theta,
+                              constants=loop.constants)  # fmt: skip
+            settings = loop_metrics.MetricSettings(loop.tolerance, loop.steady_steps)
+            self.inputs[previous] = (context, loop_metrics.LoopMetrics(settings, reference))
 
-    def run(self, controller, batch: int, n_steps: int, memory):
+    def run(self, controller, batch: int, n_steps: int, memory, previous: bool = False):
         setup = self.setup
+        context, observe = self.inputs[previous]
         return run_loop(
             setup.plant, controller, initial_states=setup.initial_states(batch),
             alpha=setup.loop.alpha, dt=setup.dt, t_end=n_steps * setup.dt,
-            disturbances=setup.disturbance, period=setup.period, context=self.context,
-            save_every=n_steps, memory=memory, observe=self.observe, arch=setup.arch,
+            disturbances=setup.disturbance, period=setup.period, context=context,
+            save_every=n_steps, memory=memory, observe=observe, arch=setup.arch,
         )  # fmt: skip
+
+
+def study_rates(study: _Study, batch: int, n_steps: int, memory, repeats: int = 3) -> dict:
+    """{controller: (rate, previous design's rate, last solution)}: the two designs in turn,
+    best of ``repeats`` each (on a shared machine a load change otherwise lands on one of them)."""
+    out = {}
+    for controller in study.setup.loop.controllers:
+        best = {False: math.inf, True: math.inf}
+        for _ in range(repeats):
+            for previous in (False, True):
+                solution = study.run(controller, batch, n_steps, memory, previous)
+                best[previous] = min(best[previous], solution.wall_seconds)
+        out[controller.name] = (batch * n_steps / best[False], batch * n_steps / best[True],
+                                solution)  # fmt: skip
+    return out
 
 
 def counted_flops(memory: dict, n_state: int, n_steps: int) -> float:
@@ -428,21 +452,20 @@ def run_benchmark(
 
     write()
     write(f"5. study kernels: in-kernel metrics, compressed memory ({tolerance:g}), "
-          f"N = {n_study}, B = {study_batch}, best of two")
+          f"N = {n_study}, B = {study_batch}; previous design: the reference orbit's series "
+          f"at every step (the two in turn, best of three)")
     write(f"{'controller':>11} {'traj-steps/s':>13} {'flops/step':>10} {'GFLOP/s':>8} "
-          f"{'of peak':>8}")
-    results["study"] = {}
-    for controller in setup.loop.controllers:
-        best = math.inf
-        for _ in range(2):
-            solution = study.run(controller, study_batch, n_study, compressed)
-            best = min(best, solution.wall_seconds)
-        rate = study_batch * n_study / best
-        results["study"][controller.name] = rate
+          f"{'of peak':>8} {'previous':>13} {'ratio':>6}")
+    results["study"], results["study_previous"] = {}, {}
+    for name, (rate, previous, solution) in study_rates(study, study_batch, n_study,
+                                                          compressed).items():  # fmt: skip
+        results["study"][name], results["study_previous"][name] = rate, previous
+        controller = next(c for c in setup.loop.controllers if c.name == name)
         controller_state = closed_loop(setup.plant, type(controller), setup.period).problem
         study_report = _Report(peak, controller_state.n_state)
-        write(f"{controller.name:>11} {rate:>13.3g} "
-              f"{study_report.columns(rate, solution.memory, n_study)}")  # fmt: skip
+        write(f"{name:>11} {rate:>13.3g} "
+              f"{study_report.columns(rate, solution.memory, n_study)} "
+              f"{previous:>13.3g} {rate / previous:>5.2f}x")  # fmt: skip
 
     if not quick:
         write()

@@ -66,6 +66,12 @@ def _build_kernel(
     non_finite, out_of_bounds = int(Status.NON_FINITE), int(Status.OUT_OF_BOUNDS)
     has_state_check = state_check is not None
     grain = TASK_GRAIN if ensure_runtime().arch == "cpu" else 1
+    # the signals tabulated over one period: the problem's, then the observer's (problem.py, 6.)
+    n_tab_problem = problem.n_tabulated
+    n_tab_observer = observer.n_tabulated if has_observer else 0
+    tabulate_problem = problem.tabulate
+    tabulate_observer = observer.tabulate if has_observer else None
+    first_table = problem.n_channels
 
     @ti.func
     def store_past(past: ti.template(), traj, step, y, t, params: ti.template()):
@@ -102,6 +108,20 @@ def _build_kernel(
                 code = state_check(t, y, traj, params)
         return code
 
+    @ti.func
+    def fill_tables(past: ti.template(), traj, params: ti.template(), settings: ti.template(), dt):
+        # one period (ring window - 1 = P steps) and its end, at the times the march uses
+        for step in range(past.shape[2] - 1):
+            t = step * dt
+            if ti.static(n_tab_problem > 0):
+                values = tabulate_problem(t, traj, params)
+                for j in ti.static(range(n_tab_problem)):
+                    past[traj, first_table + j, step] = values[j]
+            if ti.static(n_tab_observer > 0):
+                observed_values = tabulate_observer(t, traj, params, settings)
+                for j in ti.static(range(n_tab_observer)):
+                    past[traj, first_table + n_tab_problem + j, step] = observed_values[j]
+
     @ti.kernel
     def march(
         initial_state: array2,
@@ -127,6 +147,8 @@ def _build_kernel(
         for task in range(initial_state.shape[0] * grain):
             if task % grain == 0:
                 traj = task // grain
+                if ti.static(n_tab_problem + n_tab_observer > 0):
+                    fill_tables(past, traj, params, observer_settings, dt)
                 y_0 = vector(0.0)
                 for i in ti.static(range(n_state)):
                     y_0[i] = initial_state[traj, i]
@@ -291,7 +313,8 @@ def solve(
 
     memory_state, coefficients = strategy.prepare(alpha, n_steps, batch, problem.n_state)
     window = history_window(problem, dt)
-    past = np.zeros((batch, problem.n_channels, window + 1))
+    n_tabulated = problem.n_tabulated + (0 if observer is None else observer.n_tabulated)
+    past = np.zeros((batch, problem.n_channels + n_tabulated, window + 1))
     saved = np.full((batch, n_steps // save_every + 1, problem.n_state), np.nan)
     saved_aux = np.full((batch, saved.shape[1], max(problem.n_aux, 1)), np.nan)
     if observer is None:

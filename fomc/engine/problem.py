@@ -23,6 +23,15 @@ To define a problem (one module, then an entry in :mod:`fomc.model.problems`):
    ``n_state .. n_state + n_aux - 1`` (and saved beside the states, named by ``aux_names``).
 5. Optionally give ``state_check(t, y, traj, params) -> i32``: 0 when the state is admissible,
    else a code >= 16 (see :class:`fomc.engine.status.Status`); the trajectory then stops with it.
+6. Optionally tabulate ``n_tabulated`` signals of t alone that repeat with the ring's period
+   (``max_delay``, a whole number of steps P = ``ceil(max_delay / dt - 1e-9)``), such as a target
+   orbit: ``tabulate(t, traj, params) -> ti.Vector(n_tabulated)``. The engine evaluates it once
+   per trajectory, on the grid steps 0 .. P of one period, into channels ``n_channels .. +
+   n_tabulated - 1`` of ``past``; ``rhs`` and ``aux`` read signal j at grid ``step`` as
+   :func:`periodic_value` ``(past, traj, n_channels + j, step, P)`` instead of evaluating it at
+   every step (a table lookup for, say, a 32-harmonic series). P comes from the problem's own
+   parameters (the closed loop's ``delay_steps``), not from the shape of ``past``, which the NumPy
+   implementation (:mod:`fomc.engine.reference`) lays out differently.
 
 What to watch of a run (running metrics, without a stored time series) is not part of the
 problem: it is an :class:`~fomc.engine.observer.Observer` given to ``solve``.
@@ -56,6 +65,13 @@ def past_value(past: ti.template(), traj: ti.i32, channel: ti.i32, step: ti.i32)
 
 
 @ti.func
+def periodic_value(past: ti.template(), traj, channel, step, period_steps):
+    """A tabulated signal (item 6 of the module docstring) at grid ``step``: slot ``step mod P``
+    of its channel, ``period_steps`` = P."""
+    return past[traj, channel, step % period_steps]
+
+
+@ti.func
 def is_finite(x: ti.f64) -> ti.i32:
     """1 when ``x`` is finite. Tests the exponent bits, which fast-math cannot optimise away."""
     bits = ti.bit_cast(x, ti.u64)
@@ -80,6 +96,8 @@ class FractionalProblem:
     aux: Callable | None = None
     aux_names: tuple[str, ...] = field(default=())
     state_check: Callable | None = None
+    n_tabulated: int = 0
+    tabulate: Callable | None = None
     description: str = ""
     default_params: tuple[float, ...] = field(default=())
     default_initial_state: tuple[float, ...] = field(default=())
@@ -95,8 +113,13 @@ class FractionalProblem:
             raise ValueError(f"{self.name}: {self.n_aux} aux signals but names {self.aux_names}")
         if self.max_delay < 0:
             raise ValueError(f"{self.name}: max_delay must be >= 0")
+        if (self.n_tabulated > 0) != (self.tabulate is not None):
+            raise ValueError(f"{self.name}: n_tabulated > 0 needs a tabulate function, and back")
+        if self.n_tabulated > 0 and self.max_delay <= 0:
+            raise ValueError(f"{self.name}: tabulated signals repeat with max_delay, which is 0")
 
     @property
     def n_channels(self) -> int:
-        """Channels of the history ring: the states, then the aux signals."""
+        """Channels of the history ring: the states, then the aux signals (the tabulated signals,
+        if any, follow them in ``past``)."""
         return self.n_state + self.n_aux

@@ -23,6 +23,7 @@ from fomc.engine.weights import (
 )
 
 _evaluators: dict[FractionalProblem, tuple[Callable, Callable | None]] = {}
+_tabulators: dict[FractionalProblem, Callable] = {}
 
 
 def _point_evaluator(function: Callable, n_state: int, n_out: int) -> Callable:
@@ -58,6 +59,30 @@ def _evaluators_for(problem: FractionalProblem) -> tuple[Callable, Callable | No
     return _evaluators[problem]
 
 
+def _fill_tables(problem: FractionalProblem, rows: np.ndarray, past: np.ndarray, dt: float) -> None:
+    """The problem's tabulated signals (problem.py, item 6) on steps 0 .. P into ``past``, as the
+    engine fills them, evaluated by a one-trajectory kernel of ``problem.tabulate``."""
+    if problem.n_tabulated == 0:
+        return
+    if problem not in _tabulators:
+        tabulate, count = problem.tabulate, problem.n_tabulated
+        array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+        array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+
+        @ti.kernel
+        def evaluate(t: ti.f64, params: array2, out: array1):
+            for _ in range(1):
+                value = tabulate(t, 0, params)
+                for j in ti.static(range(count)):
+                    out[j] = value[j]
+
+        _tabulators[problem] = evaluate
+    out = np.empty(problem.n_tabulated)
+    for step in range(history_window(problem, dt)):
+        _tabulators[problem](step * dt, rows, out)
+        past[0, problem.n_channels :, step] = out
+
+
 def rhs_function(
     problem: FractionalProblem, params: np.ndarray, *, dt: float | None = None
 ) -> Callable[[float, np.ndarray], np.ndarray]:
@@ -74,7 +99,9 @@ def rhs_function(
     evaluate_rhs, evaluate_aux = _evaluators_for(problem)
     rows = batch_rows("params", params, problem.n_params, 1)
     window = history_window(problem, dt) if dt is not None else 1
-    past = np.zeros((1, problem.n_channels, window + 1))
+    past = np.zeros((1, problem.n_channels + problem.n_tabulated, window + 1))
+    if dt is not None:
+        _fill_tables(problem, rows, past, dt)
 
     def source(t: float, y: np.ndarray) -> np.ndarray:
         step = 0 if dt is None else int(round(t / dt))
@@ -90,9 +117,9 @@ def rhs_function(
         if evaluate_aux is not None:
             state = np.ascontiguousarray(y, dtype=np.float64)
             evaluate_aux(step * dt, step, state, rows, past, signals)
-            past[0, problem.n_state :, slot] = signals
+            past[0, problem.n_state : problem.n_channels, slot] = signals
         if step == 0:
-            past[0, :, window] = past[0, :, slot]
+            past[0, : problem.n_channels, window] = past[0, : problem.n_channels, slot]
 
     source.accept = accept  # type: ignore[attr-defined]
     return source
@@ -119,10 +146,14 @@ def solve_reference(
     s = corrector_start_weights(alpha, n_steps + 1)
     predictor_factor, corrector_factor = step_factors(alpha, dt)
 
-    # The whole history, with slot N + 1 holding the value at step 0 for the prehistory, which is
-    # exactly what the engine's ring buffer presents to the right-hand side.
-    past = np.zeros((1, problem.n_channels, n_steps + 2))
+    # The whole history, with the last slot holding the value at step 0 for the prehistory, which is
+    # exactly what the engine's ring buffer presents to the right-hand side; the tabulated
+    # signals (if any) in the channels after it, one period from slot 0.
     window = history_window(problem, dt)
+    channels = problem.n_channels
+    past = np.zeros((1, channels + problem.n_tabulated, max(n_steps + 2, window + 1)))
+    prehistory = past.shape[2] - 1  # the slot past_value reads for steps before 0
+    _fill_tables(problem, rows, past, dt)
     y = np.empty((n_steps + 1, problem.n_state))
     f = np.empty((n_steps + 1, problem.n_state))
     out = np.empty(problem.n_state)
@@ -132,7 +163,7 @@ def solve_reference(
         # Hide what the engine's ring no longer holds, so that a problem reading further back than
         # its max_delay fails the cross-check (NaN) instead of passing by luck.
         if step - window >= 0:
-            past[0, :, step - window] = np.nan
+            past[0, :channels, step - window] = np.nan
         evaluate_rhs(step * dt, step, np.ascontiguousarray(state), rows, past, out)
         return out.copy()
 
@@ -140,12 +171,12 @@ def solve_reference(
         y[step] = state
         past[0, : problem.n_state, step] = state
         if step == 0:
-            past[0, : problem.n_state, n_steps + 1] = state
+            past[0, : problem.n_state, prehistory] = state
         if evaluate_aux is not None:
             evaluate_aux(step * dt, step, np.ascontiguousarray(state), rows, past, aux_out)
-            past[0, problem.n_state :, step] = aux_out
+            past[0, problem.n_state : channels, step] = aux_out
             if step == 0:
-                past[0, problem.n_state :, n_steps + 1] = aux_out
+                past[0, problem.n_state : channels, prehistory] = aux_out
         f[step] = evaluate(step, state)
 
     accept(0, y_0)

@@ -22,12 +22,14 @@ The names, units and definitions are the vocabulary's (:mod:`fomc.metrics`), tho
 - ``control_rms``, ``control_peak``: over t >= t_on; ``control_steady_rms`` over the window;
 - ``state_peak``: max |x_i| over the run (how far a trajectory went before it stopped).
 
-Per step the observer reads x(t - T) and u(t) from the history ring, evaluates the reference
-series (one cos, one sin and a recurrence over the harmonics used) and updates thirteen running
-values (:data:`OBSERVED`). It is an engine :class:`~fomc.engine.observer.Observer` handed to the
-run beside the closed loop (:class:`LoopMetrics`, the ``observe`` argument of
-:func:`fomc.model.loop.run_loop`); its own settings rows hold the :data:`SETTINGS` block and the
-reference orbit (:func:`fomc.model.orbit_series.block`).
+Per step the observer reads x(t - T) and u(t) from the history ring and the reference orbit from
+its table of one period (the engine evaluates the series on those grid steps once per trajectory:
+:mod:`fomc.engine.observer`; the series itself where the orbit does not repeat after T) and
+updates thirteen running values (:data:`OBSERVED`). It is an engine
+:class:`~fomc.engine.observer.Observer` handed to the run beside the closed loop
+(:class:`LoopMetrics`, the ``observe`` argument of :func:`fomc.model.loop.run_loop`); its own
+settings rows hold the :data:`SETTINGS` block and the reference orbit
+(:func:`fomc.model.orbit_series.block`).
 """
 
 import math
@@ -37,7 +39,7 @@ import numpy as np
 import taichi as ti
 
 from fomc.engine.observer import Observer
-from fomc.engine.problem import past_value
+from fomc.engine.problem import past_value, periodic_value
 from fomc.model import orbit_series as series
 from fomc.model.loop import LOOP, ClosedLoop, switch_on_time
 from fomc.model.params import Block, Layout
@@ -130,12 +132,21 @@ _observers: dict[ClosedLoop, Observer] = {}
 def observer_for(loop: ClosedLoop) -> Observer:
     """The metrics observer of ``loop`` (built once per loop)."""
     if loop not in _observers:
+        n = loop.plant.n
+        reference = series.series_function(n, settings_layout(n).at("reference"))
+
+        @ti.func
+        def tabulate(t, traj, params: ti.template(), settings: ti.template()):
+            return reference(t, traj, settings)
+
         _observers[loop] = Observer(
             name=f"metrics of {loop.problem.name}",
             observe=_build_observe(loop),
             initial=INITIAL,
             names=NAMES,
-            n_settings=settings_layout(loop.plant.n).width,
+            n_settings=settings_layout(n).width,
+            n_tabulated=n,  # the reference orbit over one period (engine/observer.py)
+            tabulate=tabulate,
         )
     return _observers[loop]
 
@@ -146,8 +157,12 @@ def _build_observe(loop: ClosedLoop):
     n = loop.plant.n
     layout = settings_layout(n)
     x_star = series.series_function(n, layout.at("reference"))
+    w0_at = layout.at("reference", "w0")
+    # the reference's table (observer_for) follows the problem's channels and tables
+    table_at = loop.problem.n_channels + loop.problem.n_tabulated
     u_channel = loop.layout.n_state
     delay_steps_at = loop.layout.at(LOOP, "delay_steps")
+    period_at = loop.layout.at(LOOP, "period")
     tolerance_at, on_step_at = layout.at(SETTINGS, "tolerance"), layout.at(SETTINGS, "on_step")
     steady_start_at = layout.at(SETTINGS, "steady_start_step")
     has_reference_at = layout.at(SETTINGS, "has_reference")
@@ -180,7 +195,13 @@ def _build_observe(loop: ClosedLoop):
         periodicity_defined = step >= delay_steps
         tracking_sq = 0.0
         if has_reference:
-            target = x_star(t, traj, settings)
+            target = ti.Vector.zero(ti.f64, n)
+            if series.repeats_every(settings[traj, w0_at], params[traj, period_at]):
+                # t = step dt: the reference at step mod T/dt, from its table of one period
+                for i in ti.static(range(n)):
+                    target[i] = periodic_value(past, traj, table_at + i, step, delay_steps)
+            else:
+                target = x_star(t, traj, settings)
             for i in ti.static(range(n)):
                 tracking_sq += (y[i] - target[i]) ** 2
         u = past_value(past, traj, u_channel, step)

@@ -80,6 +80,11 @@ class LoopLayout:
     def width(self) -> int:
         return self.params.width
 
+    @property
+    def n_channels(self) -> int:
+        """Channels of the history: the states, then u and S; a controller's tables follow."""
+        return self.n_state + S_CHANNEL + 1
+
     def at(self, block: str | Block, field: str | None = None) -> int:
         """Column of ``block.field`` (a compile-time constant for a ``ti.func``)."""
         return self.params.at(block, field)
@@ -224,6 +229,7 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
     vector_theta = ti.types.vector(m, ti.f64)
     constants, _, _, _ = layout.readers()
     law = controller.build_law(plant, layout)
+    tables = controller.build_tables(plant, layout) or (0, None)
     disturbance = disturbance_module.disturbance_function(layout.at(disturbance_module.BLOCK))
     known, regressor, gain, admissible = plant.known, plant.regressor, plant.gain, plant.admissible
     has_admissible = admissible is not None
@@ -291,6 +297,8 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         aux=aux,
         aux_names=("u", "S"),
         state_check=state_check,
+        n_tabulated=tables[0],
+        tabulate=tables[1],
         description=f"{plant.description}, controller {controller.name}",
     )
     return ClosedLoop(

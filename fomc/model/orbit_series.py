@@ -4,7 +4,9 @@ Block layout (``block_size(n)`` numbers): ``[w0, H, then for each state i the pa
 a0, a1..a_MAX, b1..b_MAX]`` with ``MAX_HARMONICS`` slots per sine/cosine and H <= MAX_HARMONICS
 of them used. The kernel loops over the H used harmonics only, with cos/sin of k w0 t by the
 angle-addition recurrence (one cos and one sin per evaluation). Shared by the linear controller
-(its target) and the online metrics (the reference of the tracking error).
+(its target) and the online metrics (the reference of the tracking error), which evaluate it on
+the grid steps of one period only, into a table the engine keeps (:mod:`fomc.engine.problem`,
+item 6), and read it back at every step (:func:`repeats_every` says when they may).
 """
 
 from collections.abc import Callable
@@ -45,6 +47,18 @@ def encode(orbit, n: int) -> np.ndarray:
     return block("orbit", n).encode(
         {"w0": 2.0 * np.pi / orbit.period, "harmonics": h, "coefficients": padded.reshape(-1)}
     )
+
+
+#: How closely w0 T must match 2 pi for a one-period table on the grid to stand for the series: a
+#: relative mismatch e shifts the phase by e 2 pi per period (1e-12: below 1e-10 after 1000 T).
+PERIOD_MATCH = 1e-12
+
+
+@ti.func
+def repeats_every(w0, period) -> ti.i32:
+    """1 when an orbit of angular frequency ``w0`` repeats after ``period`` (w0 period = 2 pi to
+    :data:`PERIOD_MATCH`), so that its values on one period of the grid serve for every step."""
+    return ti.i32(ti.abs(w0 * period - 2.0 * np.pi) <= PERIOD_MATCH * 2.0 * np.pi)
 
 
 def series_function(n: int, start: int) -> Callable:

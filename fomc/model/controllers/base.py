@@ -10,7 +10,9 @@ A controller class provides, for a given plant:
   ``ti.Vector(2 + n_extra)``: ``[u, S, D^a(extra states)...]``. ``loop`` (a
   :class:`fomc.model.loop.LoopLayout`) gives the column of each field and Taichi helpers to read
   x(t - T), u(t - T) and extra states (t - T). The closed loop gates the law on t >= t_on and
-  saturates u; the law itself computes the unsaturated control;
+  saturates u; the law itself computes the unsaturated control; ``build_tables(plant, loop)``
+  optionally names signals of t alone (a target orbit) that the engine tabulates over one period
+  for the law to read back (default: none);
 - ``encode(plant, context)``: the values of its blocks (``{block: {field: value}}``, or the
   block's numbers; it must not read ``t_on`` or ``u_max``, which are the loop block's: rows that
   differ only in those share one encoding), and ``initial_extra(plant)``: the initial
@@ -100,6 +102,12 @@ class Controller(ABC):
     @classmethod
     @abstractmethod
     def build_law(cls, plant, loop) -> Callable: ...
+
+    @classmethod
+    def build_tables(cls, plant, loop) -> tuple[int, Callable] | None:
+        """``(count, tabulate)``: signals of t alone that the law reads from a one-period table
+        (:mod:`fomc.engine.problem`, item 6), or None (the default: none)."""
+        return None
 
     @abstractmethod
     def encode(self, plant, context) -> dict[str, Sequence[float]]: ...

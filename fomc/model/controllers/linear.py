@@ -3,8 +3,9 @@
     u = -K^T (x(t) - x*(t)) [/ g(t, x)]
 
 x*(t) is the harmonic-balance orbit (:mod:`fomc.orbits`), handed to the kernel as Fourier
-coefficients in the parameter row. Unlike the adaptive controller, it needs the orbit and the
-nominal model: that asymmetry is the paper's point.
+coefficients in the parameter row; the law reads it from a table of one period on the grid, which
+the engine fills from the series once per trajectory (:meth:`Linear.build_tables`). Unlike the
+adaptive controller, it needs the orbit and the nominal model: that asymmetry is the paper's point.
 
 Gain rule (when ``gains`` is not given), from the frozen-time linearisation along the orbit with
 the nominal theta: the error obeys D^a e = A(t) e - b g_eff(t) K^T e, A(t) the companion matrix
@@ -24,6 +25,7 @@ from typing import ClassVar
 import numpy as np
 import taichi as ti
 
+from fomc.engine.problem import periodic_value
 from fomc.errors import FomcInputError
 from fomc.model import orbit_series as series
 from fomc.model.controllers.base import Controller, setting
@@ -146,20 +148,41 @@ class Linear(Controller):
         }
 
     @classmethod
+    def build_tables(cls, plant, loop) -> tuple[int, Callable]:
+        """The target orbit x*(t), n signals, tabulated over one period of the grid."""
+        reference = series.series_function(plant.n, loop.at("orbit"))
+
+        @ti.func
+        def tabulate(t, traj, params: ti.template()):
+            return reference(t, traj, params)
+
+        return plant.n, tabulate
+
+    @classmethod
     def build_law(cls, plant, loop) -> Callable:
         n = plant.n
         gains_at, divide_at = loop.at("linear", "gains"), loop.at("linear", "divide_by_g")
-        constants, _, _, _ = loop.readers()
+        w0_at = loop.at("orbit", "w0")
+        constants, delay, _, _ = loop.readers()
         gain = plant.gain
         vector_x = ti.types.vector(n, ti.f64)
         reference = series.series_function(n, loop.at("orbit"))
+        # the table of x* (build_tables) follows the history's channels (states, u, S)
+        table_at = loop.n_channels
 
         @ti.func
         def law(t, y, traj, step, params: ti.template(), past: ti.template()):
             x = vector_x(0.0)
             for i in ti.static(range(n)):
                 x[i] = y[i]
-            target = reference(t, traj, params)
+            delay_steps, period = delay(traj, params)
+            target = vector_x(0.0)
+            if series.repeats_every(params[traj, w0_at], period):
+                # t = step dt: x*(t) is the table's entry at step mod T/dt
+                for i in ti.static(range(n)):
+                    target[i] = periodic_value(past, traj, table_at + i, step, delay_steps)
+            else:
+                target = reference(t, traj, params)
             feedback = 0.0
             for i in ti.static(range(n)):
                 feedback += params[traj, gains_at + i] * (x[i] - target[i])

@@ -75,6 +75,11 @@ class Handover(Adaptive):
         return out
 
     @classmethod
+    def build_tables(cls, plant, loop):
+        """The linear phase's table of the target orbit (:meth:`Linear.build_tables`)."""
+        return Linear.build_tables(plant, loop)
+
+    @classmethod
     def build_law(cls, plant, loop) -> Callable:
         adaptive = super().build_law(plant, loop)
         linear = Linear.build_law(plant, loop)

@@ -106,9 +106,11 @@ def check_number(
     low: float = -math.inf,
     high: float = math.inf,
     low_open: bool = False,
+    allowed: str | None = None,
 ) -> float:
     """``value`` as a float in [low, high] (or (low, high] with ``low_open``); booleans, strings
-    and integers too large for a float are refused."""
+    and integers too large for a float are refused, the error saying ``allowed`` (default: the
+    range)."""
     number = math.nan
     if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
         try:
@@ -118,7 +120,7 @@ def check_number(
     below = number <= low if low_open else number < low
     if not math.isfinite(number) or below or number > high:
         bracket = "(" if low_open else "["
-        raise FomcInputError(field, value, f"a number in {bracket}{low:g}, {high:g}]")
+        raise FomcInputError(field, value, allowed or f"a number in {bracket}{low:g}, {high:g}]")
     return number
 
 

@@ -44,6 +44,7 @@ from fomc.errors import FomcInputError
 from fomc.io.json_output import plain
 from fomc.model.plants.base import Plant, named_values
 from fomc.model.setup import default_dt
+from fomc.validate import check_number
 
 CLASSES = ("contracting", "neutral", "expanding")
 #: controllers with neither a delay nor states of their own
@@ -118,9 +119,8 @@ def orbit_stability(
     settings = OpenLoop() if settings is None else settings
     if hasattr(settings, "t_on"):
         settings = replace(settings, t_on=0.0)
-    alpha = float(alpha)
-    if not 0 < alpha <= 1:
-        raise FomcInputError("alpha", alpha, "0 < alpha <= 1")
+    alpha = check_number("alpha", alpha, low=0.0, low_open=True, high=1.0,
+                         allowed="0 < alpha <= 1")
     if not (isinstance(periods, int) and isinstance(skip, int) and 0 <= skip < periods - 1):
         raise FomcInputError("periods", periods, "an integer > skip + 1")
     if not (isinstance(directions, int) and directions >= 0):

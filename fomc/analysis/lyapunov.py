@@ -33,7 +33,6 @@ of the attractor: the number measures the finite-time growth of such trajectorie
 it is not the exponent of a renormalised single trajectory (which does not exist in this form).
 """
 
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -44,6 +43,7 @@ from fomc.errors import FomcInputError
 from fomc.io.json_output import plain
 from fomc.model.plants.base import Plant, named_values
 from fomc.model.setup import default_dt
+from fomc.validate import check_number
 
 
 @dataclass(frozen=True)
@@ -91,16 +91,6 @@ def unit_directions(n: int, count: int, seed: int, index: int) -> np.ndarray:
     return z / np.linalg.norm(z, axis=1, keepdims=True)
 
 
-def _check(name: str, value: Any, low: float, high: float, text: str) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise FomcInputError(name, value, text) from None
-    if not (math.isfinite(number) and low <= number <= high):
-        raise FomcInputError(name, value, text)
-    return number
-
-
 def lyapunov_exponent(
     plant: Plant,
     *,
@@ -129,19 +119,25 @@ def lyapunov_exponent(
     whole number of steps (:func:`fomc.analysis.chaos.forcing_period`, ``period``)."""
     from fomc.analysis.chaos import _grid, _run_open_loop, forcing_period
 
-    alpha = _check("alpha", alpha, 1e-9, 1.0, "0 < alpha <= 1")
+    alpha = check_number("alpha", alpha, low=0.0, low_open=True, high=1.0,
+                         allowed="0 < alpha <= 1")
     if not (isinstance(bases, int) and bases >= 2):
         raise FomcInputError("bases", bases, "an integer >= 2")
     if not (isinstance(partners, int) and partners >= 1):
         raise FomcInputError("partners", partners, "an integer >= 1")
-    separation = _check("separation", separation, 1e-14, 1e-3, "1e-14 <= separation <= 1e-3")
-    confidence = _check("confidence", confidence, 0.5, 0.999, "0.5 <= confidence <= 0.999")
+    separation = check_number("separation", separation, low=1e-14, high=1e-3,
+                              allowed="1e-14 <= separation <= 1e-3")
+    confidence = check_number("confidence", confidence, low=0.5, high=0.999,
+                              allowed="0.5 <= confidence <= 0.999")
     constants = named_values("constants", plant.constant_names, plant.constants, constants)
     theta = named_values("theta", plant.theta_names, plant.theta, theta)
     t_f = forcing_period(plant, constants, period)
     dt_used, steps_per_period, save_every = _grid(t_f, default_dt(plant) if dt is None else dt)
-    fit_start = t_f if fit_start is None else _check("fit_start", fit_start, 0.0, 1e9, ">= 0")
-    window = _check("window", window, fit_start + t_f, 1e9, f">= fit_start + {t_f:.4g} s")
+    if fit_start is not None:
+        fit_start = check_number("fit_start", fit_start, low=0.0, high=1e9, allowed=">= 0")
+    fit_start = t_f if fit_start is None else fit_start
+    window = check_number("window", window, low=fit_start + t_f, high=1e9,
+                          allowed=f">= fit_start + {t_f:.4g} s")
     memory = DEFAULT_MEMORY if memory is None else memory
     n = plant.n
     stopped_seed = np.zeros(bases, dtype=bool)
@@ -149,7 +145,8 @@ def lyapunov_exponent(
         x0 = np.array(plant.initial_state if initial_state is None else initial_state, float)
         if x0.shape != (n,) or not np.all(np.isfinite(x0)):
             raise FomcInputError("initial_state", initial_state, f"{n} finite numbers")
-        seed_time = _check("seed_time", seed_time, dt_used, 1e9, "a time > dt")
+        seed_time = check_number("seed_time", seed_time, low=dt_used, high=1e9,
+                                 allowed="a time > dt")
         offsets = np.stack([
             np.random.default_rng(np.random.SeedSequence([seed, b, 0])).standard_normal(n)
             for b in range(bases)

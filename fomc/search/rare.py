@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from fomc.errors import FomcInputError
+from fomc.io.json_output import plain
 from fomc.search import failure as failure_expression
 from fomc.search.falsify import _budget, _model, _seed, model_description
 from fomc.search.space import SearchSpace
@@ -93,10 +94,7 @@ class RareResult:
 
     def to_dict(self) -> dict:
         def number(v):
-            v = float(v)
-            return (
-                None if math.isnan(v) else (v if math.isfinite(v) else ("inf" if v > 0 else "-inf"))
-            )
+            return plain(float(v))
 
         return {
             "method": self.method,

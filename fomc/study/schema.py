@@ -24,6 +24,7 @@ from collections.abc import Callable
 from dataclasses import MISSING, dataclass, fields
 from typing import Any
 
+from fomc.io.json_output import plain
 from fomc.model import setup as loop_setup
 from fomc.model.disturbance import MAX_TONES
 from fomc.study import sensitivity_settings as sensitivity
@@ -500,28 +501,16 @@ def as_data(plant=None) -> dict[str, Any]:
 
     def default(f: Field):
         if callable(f.default):
-            return {p.name: _jsonable(f.default_for(p)) for p in plants}
-        return _jsonable(f.default)
+            return {p.name: plain(f.default_for(p)) for p in plants}
+        return plain(f.default)
 
     return {
         "tables": TABLES,
         "fields": [{"path": f.path, "kind": f.kind, "default": default(f), "unit": f.unit,
                     "allowed": f.allowed_text(), "doc": f.doc, "sweepable": f.sweepable and
                     f.path.split(".")[0] not in STUDY_WIDE} for f in FIELDS],  # fmt: skip
-        "controllers": {kind: [{**{k: _jsonable(v) for k, v in vars(s).items()}}
+        "controllers": {kind: [{**{k: plain(v) for k, v in vars(s).items()}}
                                for s in controller_settings(kind, plants[0])]
                         for kind in controller_names()},  # fmt: skip
         "laws": {kind: list(k) for kind, k in laws.LAW_KEYS.items()},
     }
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return "inf" if value > 0 else "-inf"
-    if isinstance(value, tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, list):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    return value

@@ -55,6 +55,8 @@ def _build_kernel(
     n_state, n_aux = problem.n_state, problem.n_aux
     vector = ti.types.vector(n_state, ti.f64)
     rhs, aux, state_check = problem.rhs, problem.aux, problem.state_check
+    rhs_aux = problem.rhs_aux
+    has_rhs_aux = rhs_aux is not None and n_aux > 0
     has_observer = observer is not None
     observe = observer.observe if has_observer else None
     convolve, record = memory.functions(n_state)
@@ -74,15 +76,32 @@ def _build_kernel(
     first_table = problem.n_channels
 
     @ti.func
-    def store_past(past: ti.template(), traj, step, y, t, params: ti.template()):
-        window = past.shape[2] - 1
-        slot = step % window
+    def store_state(past: ti.template(), traj, step, y):
+        slot = step % (past.shape[2] - 1)
         for i in ti.static(range(n_state)):
             past[traj, i, slot] = y[i]
-        if ti.static(n_aux > 0):
-            signals = aux(t, y, traj, step, params, past)
-            for j in ti.static(range(n_aux)):
-                past[traj, n_state + j, slot] = signals[j]
+
+    @ti.func
+    def store_signals(past: ti.template(), traj, step, signals):
+        slot = step % (past.shape[2] - 1)
+        for j in ti.static(range(n_aux)):
+            past[traj, n_state + j, slot] = signals[j]
+
+    @ti.func
+    def accept(past: ti.template(), traj, step, y, t, params: ti.template()):
+        # store the accepted state (step >= 1) and its aux signals in the ring; return f(t, y)
+        store_state(past, traj, step, y)
+        f = vector(0.0)
+        if ti.static(has_rhs_aux):
+            # one evaluation of the work the right side and the signals share (problem.py, 4.)
+            f_joint, signals = rhs_aux(t, y, traj, step, params, past)
+            store_signals(past, traj, step, signals)
+            f = f_joint
+        else:
+            if ti.static(n_aux > 0):
+                store_signals(past, traj, step, aux(t, y, traj, step, params, past))
+            f = rhs(t, y, traj, step, params, past)
+        return f
 
     @ti.func
     def save(
@@ -155,11 +174,13 @@ def _build_kernel(
                 window = past.shape[2] - 1
                 for i in ti.static(range(n_state)):
                     past[traj, i, window] = y_0[i]
-                store_past(past, traj, 0, y_0, 0.0, params)
+                store_state(past, traj, 0, y_0)
                 if ti.static(n_aux > 0):
+                    store_signals(past, traj, 0, aux(0.0, y_0, traj, 0, params, past))
                     for j in ti.static(range(n_aux)):
                         past[traj, n_state + j, window] = past[traj, n_state + j, 0]
                 code = check(0.0, y_0, traj, params, state_bound)
+                # f_0 reads the prehistory, which holds the signals at 0: so not through accept
                 f_0 = rhs(0.0, y_0, traj, 0, params, past)
                 record(memory_state, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
@@ -183,9 +204,8 @@ def _build_kernel(
                         code = check(t, y_new, traj, params, state_bound)
                         if code == 0:
                             y = y_new
-                            store_past(past, traj, step, y, t, params)
                             # a fresh name on purpose: see the scoping note in engine/problem.py
-                            f_new = rhs(t, y, traj, step, params, past)
+                            f_new = accept(past, traj, step, y, t, params)
                             record(memory_state, memory_coefficients, traj, step, f_new)
                             if ti.static(has_observer):
                                 observe(

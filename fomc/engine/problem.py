@@ -21,6 +21,12 @@ To define a problem (one module, then an entry in :mod:`fomc.model.problems`):
    delayed value u(t - T) a controller needs): ``aux(t, y, traj, step, params, past) ->
    ti.Vector(n_aux)`` is evaluated on each accepted state and stored in ``past`` as channels
    ``n_state .. n_state + n_aux - 1`` (and saved beside the states, named by ``aux_names``).
+   Where the right side and the aux signals share their work (a closed loop's control law feeds
+   both), give also ``rhs_aux(t, y, traj, step, params, past) -> (f, signals)``, equal to
+   ``(rhs(...), aux(...))`` bit for bit: the engine then evaluates that work once per accepted
+   state instead of twice. It is called after the state at ``step`` is stored and before its
+   signals are, so it must not read the signals of the current step (a delay of at least one
+   step, as every delayed read has).
 5. Optionally give ``state_check(t, y, traj, params) -> i32``: 0 when the state is admissible,
    else a code >= 16 (see :class:`fomc.engine.status.Status`); the trajectory then stops with it.
 6. Optionally tabulate ``n_tabulated`` signals of t alone that repeat with the ring's period
@@ -95,6 +101,7 @@ class FractionalProblem:
     n_aux: int = 0
     aux: Callable | None = None
     aux_names: tuple[str, ...] = field(default=())
+    rhs_aux: Callable | None = None
     state_check: Callable | None = None
     n_tabulated: int = 0
     tabulate: Callable | None = None
@@ -109,6 +116,8 @@ class FractionalProblem:
             raise ValueError(f"{self.name}: {self.n_params} params but names {self.param_names}")
         if (self.n_aux > 0) != (self.aux is not None):
             raise ValueError(f"{self.name}: n_aux={self.n_aux} needs an aux function and back")
+        if self.rhs_aux is not None and self.aux is None:
+            raise ValueError(f"{self.name}: rhs_aux returns aux signals, so it needs aux too")
         if self.aux_names and len(self.aux_names) != self.n_aux:
             raise ValueError(f"{self.name}: {self.n_aux} aux signals but names {self.aux_names}")
         if self.max_delay < 0:

@@ -10,6 +10,11 @@ Settings (fixed, so that results are reproducible bit for bit on a given machine
   compiler assume there are no NaNs or infinities, finiteness is tested on the bit pattern
   (:func:`fomc.engine.problem.is_finite`), never with a float comparison.
 * ``cpu_max_num_threads``: ``FOMC_THREADS`` from the environment, else the number of CPUs.
+* ``cfg_optimization = False``: Taichi's own control-flow-graph passes (store forwarding and dead
+  store elimination on its IR) took most of a closed-loop kernel's compile time (adaptive study
+  kernel: 8.4 s of 8.4 s -> 2.4 s without them, in alternating runs on the development machine);
+  LLVM's own passes, which run after them anyway, do the same work, and the kernels' rates stay
+  within the machine's noise (``fomc bench``, section 7 and the README's Speed section).
 """
 
 from __future__ import annotations
@@ -80,6 +85,7 @@ def ensure_runtime(arch: str | None = None, threads: int | None = None) -> Runti
         fast_math=True,
         cpu_max_num_threads=threads,
         offline_cache=True,
+        cfg_optimization=False,  # compile time (module docstring)
         enable_fallback=False,
         log_level="warn",
     )

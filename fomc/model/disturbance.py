@@ -102,9 +102,11 @@ def disturbance_function(start: int) -> Callable:
     def disturbance(t, traj, params: ti.template()):
         value = params[traj, bias_at]
         for j in ti.static(range(MAX_TONES)):
-            value += params[traj, amplitude_at[j]] * ti.sin(
-                params[traj, frequency_at[j]] * t + params[traj, phase_at[j]]
-            )
+            amplitude = params[traj, amplitude_at[j]]
+            # an unused slot (amplitude 0) would add exactly 0 after a sine: skip the sine
+            if amplitude != 0.0:
+                phase = params[traj, frequency_at[j]] * t + params[traj, phase_at[j]]
+                value += amplitude * ti.sin(phase)
         return value
 
     return disturbance

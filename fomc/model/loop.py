@@ -248,7 +248,7 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         return out
 
     @ti.func
-    def rhs(t, y, traj, step, params: ti.template(), past: ti.template()):
+    def right_side(t, y, traj, params: ti.template(), control):
         x = vector_x(0.0)
         for i in ti.static(range(n)):
             x[i] = y[i]
@@ -256,7 +256,6 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         for j in ti.static(range(m)):
             theta[j] = params[traj, theta_at + j]
         c = constants(traj, params)
-        control = applied(t, y, traj, step, params, past)
         result = vector_total(0.0)
         for i in ti.static(range(n - 1)):
             result[i] = y[i + 1]
@@ -271,9 +270,20 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         return result
 
     @ti.func
+    def rhs(t, y, traj, step, params: ti.template(), past: ti.template()):
+        return right_side(t, y, traj, params, applied(t, y, traj, step, params, past))
+
+    @ti.func
     def aux(t, y, traj, step, params: ti.template(), past: ti.template()):
         control = applied(t, y, traj, step, params, past)
         return ti.Vector([control[0], control[1]], dt=ti.f64)
+
+    @ti.func
+    def rhs_aux(t, y, traj, step, params: ti.template(), past: ti.template()):
+        # the control law once for both: it is most of the work of either
+        control = applied(t, y, traj, step, params, past)
+        signals = ti.Vector([control[0], control[1]], dt=ti.f64)
+        return right_side(t, y, traj, params, control), signals
 
     state_check = None
     if has_admissible:
@@ -296,6 +306,7 @@ def _build(plant: Plant, controller: type[Controller], period: float) -> ClosedL
         n_aux=2,
         aux=aux,
         aux_names=("u", "S"),
+        rhs_aux=rhs_aux,
         state_check=state_check,
         n_tabulated=tables[0],
         tabulate=tables[1],

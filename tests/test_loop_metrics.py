@@ -4,7 +4,7 @@ else."""
 
 import numpy as np
 import pytest
-from conftest import perturbed_duffing_loops, same_bits
+from conftest import perturbed_duffing_loops
 
 from fomc.engine.status import Status
 from fomc.grid import step_count
@@ -83,13 +83,21 @@ def test_in_kernel_metrics_equal_the_stored_series_metrics(setup, controller, to
         assert converged.all() if tolerance == 0.05 else not converged.all()
 
 
-def test_observing_changes_no_state(setup):
+@pytest.mark.parametrize("controller", [Adaptive, Linear])
+def test_observing_changes_no_state(setup, controller):
+    """The observer only reads the state. The kernel with it is another compiled kernel, whose
+    fast-math code LLVM may arrange differently: the adaptive loop's states then differ from the
+    plain kernel's at the rounding level (at most 1.0e-13 here over 80 s, from the switch-on on;
+    the linear loop's are the same bits). An observer that wrote into the state would move it
+    by far more than 1e-11."""
     plant, period, delay_steps, orbit, inputs = setup
-    settings = Adaptive()
+    settings = controller()
     plain = run_loop(plant, settings, **inputs)
     observe = loop_metrics.LoopMetrics(loop_metrics.MetricSettings(0.05, delay_steps), orbit)
     observed = run_loop(plant, settings, observe=observe, **inputs)
-    assert same_bits(plain.y, observed.y)
+    assert np.array_equal(np.isnan(plain.y), np.isnan(observed.y))
+    assert np.nanmax(np.abs(plain.y - observed.y)) <= 1e-11 * np.nanmax(np.abs(plain.y))
+    assert np.array_equal(plain.status, observed.status)
     assert observed.observed.shape == (plain.batch, len(loop_metrics.NAMES))
 
 

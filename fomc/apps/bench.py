@@ -269,10 +269,15 @@ class _Report:
         return f"{flops:>10.0f} {gflops:>8.2f} {share:>7.1f}%"
 
 
-def _compile_seconds(launches: dict) -> dict:
+#: The Taichi setting the previous design compiled with (fomc.engine.runtime: its CFG passes).
+PREVIOUS_TAICHI = {"cfg_optimization": True}
+
+
+def _compile_seconds(launches: dict, **taichi_options) -> dict:
     """Each kernel's first launch after Taichi starts again on an empty disk cache of its own: a
-    compile (its run, 2 trajectories of 50 steps, is negligible). Taichi then starts once more on
-    the cache it had, which holds every kernel of this run."""
+    compile (its run, 2 trajectories of 50 steps, is negligible), with ``taichi_options`` over
+    fomc's settings. Taichi then starts once more on fomc's own settings and the cache it had,
+    which holds every kernel of this run."""
     from fomc.engine.runtime import flush_kernel_cache
 
     variable = "TI_OFFLINE_CACHE_FILE_PATH"  # Taichi reads it on every start
@@ -280,7 +285,7 @@ def _compile_seconds(launches: dict) -> dict:
     path = tempfile.mkdtemp(prefix="fomc-bench-cache-")
     os.environ[variable] = path
     try:
-        flush_kernel_cache()
+        flush_kernel_cache(**taichi_options)
         seconds = {}
         for name, launch in launches.items():
             start = time.perf_counter()
@@ -492,7 +497,48 @@ def run_benchmark(
         write("7. compile time per kernel: measured by the full run only")
     else:
         results["compile_seconds"] = _compile_seconds(launches)
-        write("7. compile time per kernel (its first launch on an empty disk cache), seconds")
+        results["compile_seconds_previous"] = _compile_seconds(launches, **PREVIOUS_TAICHI)
+        write("7. compile time per kernel (its first launch on an empty disk cache), seconds; "
+              "previous design: with Taichi's own CFG passes (cfg_optimization = True)")
+        write(f"  {'kernel':<42} {'seconds':>7} {'previous':>8} {'ratio':>6}")
         for name, seconds in results["compile_seconds"].items():
-            write(f"  {name:<42} {seconds:6.2f}")
+            previous = results["compile_seconds_previous"][name]
+            write(f"  {name:<42} {seconds:7.2f} {previous:8.2f} {previous / seconds:5.2f}x")
+        write("  the adaptive study kernel's rate under each setting (the two in turn, best of "
+              "two; N and B of section 5):")
+        results["study_rate_by_setting"] = _rate_by_setting(
+            study, study_batch, n_study, compressed
+        )
+        for setting, rate in results["study_rate_by_setting"].items():
+            write(f"    {setting:<40} {rate:.3g} traj-steps/s")
     return results
+
+
+def _rate_by_setting(study: _Study, batch: int, n_steps: int, memory) -> dict:
+    """The adaptive study kernel's rate with fomc's Taichi settings and with the previous ones,
+    alternating (each start compiles it again, untimed), best of two each."""
+    from fomc.engine.runtime import flush_kernel_cache
+
+    controller = study.setup.loop.controllers[0]
+    settings = {"fomc's (CFG passes off)": {}, "previous (CFG passes on)": PREVIOUS_TAICHI}
+    best = dict.fromkeys(settings, math.inf)
+    variable = "TI_OFFLINE_CACHE_FILE_PATH"  # a cache for each: no setting loads the other's code
+    before = os.environ.get(variable)
+    paths = {name: tempfile.mkdtemp(prefix="fomc-bench-setting-") for name in settings}
+    try:
+        for _ in range(2):
+            for name, options in settings.items():
+                os.environ[variable] = paths[name]
+                flush_kernel_cache(**options)
+                study.run(controller, 2, 50, memory)
+                solution = study.run(controller, batch, n_steps, memory)
+                best[name] = min(best[name], solution.wall_seconds)
+    finally:
+        if before is None:
+            os.environ.pop(variable, None)
+        else:
+            os.environ[variable] = before
+        flush_kernel_cache()
+        for path in paths.values():
+            shutil.rmtree(path, ignore_errors=True)
+    return {name: batch * n_steps / seconds for name, seconds in best.items()}

@@ -103,7 +103,7 @@ def ensure_runtime(arch: str | None = None, threads: int | None = None) -> Runti
     return _current
 
 
-def flush_kernel_cache() -> None:
+def flush_kernel_cache(**overrides) -> None:
     """Write every kernel compiled so far in this process to Taichi's offline cache, now.
 
     Taichi 1.7 writes its disk cache only when its program is finalized: at a normal exit (or a
@@ -113,12 +113,14 @@ def flush_kernel_cache() -> None:
     settings: ``ti.init`` finalizes the old program, which writes the cache, and every kernel
     reloads from it on its next launch. fomc passes numpy arrays to its kernels and keeps no
     Taichi fields, so nothing but compiled code is dropped. Does nothing before
-    :func:`ensure_runtime`.
+    :func:`ensure_runtime`. ``overrides`` start the new runtime with other Taichi settings (only
+    ``fomc bench`` does, to time a previous setting beside the current one; the next flush
+    without them restores fomc's own).
     """
     if _options is None:
         return
     with contextlib.redirect_stdout(io.StringIO()):  # ti.init's "[Taichi] Starting on ..." line
-        ti.init(**_options)
+        ti.init(**{**_options, **overrides})
 
 
 #: Compile time [s] since Taichi last started above which :func:`keep_compiled_kernels` writes the

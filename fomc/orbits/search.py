@@ -15,8 +15,8 @@
    evidence enough of stability. The table reports the start that began closest.
 4. Cross-check of every orbit against a time-domain orbit stabilised by delayed feedback: the
    exact-model Pyragas loop started on x*(0) for ``cross_check_periods`` periods, for a few gain
-   pairs in one batch; the best difference max_t ||x(t) - x*(t)|| over the last period is kept.
-   An orbit within 0.1 is "confirmed".
+   pairs in one batch, on compressed memory (tolerance 1e-10); the best difference
+   max_t ||x(t) - x*(t)|| over the last period is kept. An orbit within 0.1 is "confirmed".
 5. Target rule (``rule``), among the unstable orbits, confirmed ones first: ``"shadowed"``
    (default: the one the open-loop trajectory follows most closely over a whole period),
    ``"largest"`` / ``"smallest"`` (amplitude), or ``"index:K"`` (any orbit, by its place in the
@@ -42,7 +42,7 @@ from fomc.orbits.harmonic_balance import Orbit, series_of, solve_harmonic_balanc
 from fomc.provenance import plant_code_digest
 from fomc.validate import parse_orbit_rule
 
-SEARCH_VERSION = 3
+SEARCH_VERSION = 4  # 4: the cross-check runs on compressed memory
 
 
 @dataclass(frozen=True)
@@ -376,6 +376,7 @@ def _with_rule(search: OrbitSearch, rule: str, field: str = "plant.orbit_rule") 
 
 
 CROSS_CHECK_GAINS = ((0.0, 0.5), (0.0, 1.0), (0.0, 2.0), (0.5, 1.0), (0.5, 2.0), (1.0, 4.0))
+CROSS_CHECK_MEMORY = {"kind": "compressed", "tolerance": 1e-10}  # a study's default memory
 
 
 def _cross_check(plant: Plant, orbit: Orbit, *, alpha, dt, theta, constants, periods: int):
@@ -395,6 +396,9 @@ def _cross_check(plant: Plant, orbit: Orbit, *, alpha, dt, theta, constants, per
         theta=theta,
         constants=constants,
         period=orbit.period,
+        # a stabilised loop: the compressed memory moves it by about the tolerance (README,
+        # Compressed memory), far below the 0.1 that confirms an orbit, at a tenth of the cost
+        memory=CROSS_CHECK_MEMORY,
     )
     delay_steps = round(orbit.period / dt)
     last = slice(solution.y.shape[1] - delay_steps - 1, solution.y.shape[1])

@@ -2,6 +2,7 @@
 
     python scripts/same_tables.py reports/quickstart runs/quickstart [more pairs...]
     python scripts/same_tables.py --by-how-much reports/quickstart runs/quickstart
+    python scripts/same_tables.py --by-how-much --by controller OLD NEW   # each controller apart
 
 Exit status 0 when every pair holds the same columns, in the same order, with the same rows and
 the same bits in every float; otherwise the differing columns are printed and the status is 1.
@@ -16,6 +17,9 @@ the tables have a ``converged`` column, the largest relative difference over the
 in both and the number of rows whose ``converged`` differs. (A change of rounding moves a
 converged row's metrics by about as much; a trajectory that never settles is chaotic, and any
 change of rounding moves its metrics by O(1).)
+
+``--by COLUMN``: the same comparison for the rows of each value of ``COLUMN`` apart (say
+``controller``: a stable loop's rows and a chaotic one's are then told apart).
 """
 
 import sys
@@ -54,9 +58,24 @@ def by_how_much(x: np.ndarray, y: np.ndarray, converged: np.ndarray | None = Non
     return text
 
 
-def differences(left: Path, right: Path, how_much: bool = False) -> list[str]:
+def differences(
+    left: Path, right: Path, how_much: bool = False, by: str | None = None
+) -> list[str]:
     a = pd.read_parquet(Path(left) / "trajectories.parquet")
     b = pd.read_parquet(Path(right) / "trajectories.parquet")
+    if by is None:
+        return _differences(a, b, how_much)
+    if by not in a.columns or by not in b.columns:
+        return [f"no column {by!r} to group by"]
+    out = []
+    for value in pd.unique(a[by]):
+        found = _differences(a[a[by] == value], b[b[by] == value], how_much)
+        out += [f"{by} = {value}: " + ("bitwise identical" if not found else found[0])]
+        out += [f"  {line}" for line in found[1:]]
+    return out if any("identical" not in line for line in out) else []
+
+
+def _differences(a: pd.DataFrame, b: pd.DataFrame, how_much: bool) -> list[str]:
     if list(a.columns) != list(b.columns):
         return [f"columns differ: {sorted(set(a.columns) ^ set(b.columns))} or their order"]
     if len(a) != len(b):
@@ -87,12 +106,20 @@ def differences(left: Path, right: Path, how_much: bool = False) -> list[str]:
 def main(argv: list[str]) -> int:
     how_much = "--by-how-much" in argv
     argv = [arg for arg in argv if arg != "--by-how-much"]
+    by = None
+    if "--by" in argv:
+        at = argv.index("--by")
+        if at + 1 >= len(argv):
+            print("--by needs a column name", file=sys.stderr)
+            return 2
+        by = argv[at + 1]
+        del argv[at : at + 2]
     if len(argv) < 2 or len(argv) % 2:
         print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
         return 2
     status = 0
     for left, right in zip(argv[::2], argv[1::2], strict=True):
-        found = differences(Path(left), Path(right), how_much)
+        found = differences(Path(left), Path(right), how_much, by)
         separator = "\n  " if how_much else "; "
         verdict = "bitwise identical" if not found else separator.join([""] * how_much + found)
         print(f"{left} vs {right}: {verdict}")

@@ -75,3 +75,20 @@ def test_tables_of_other_shapes_are_named(tmp_path, table, capsys):
     assert same_tables.main(["--by-how-much", str(left), str(renamed)]) == 1
     assert "columns differ: ['control_effort', 'effort']" in capsys.readouterr().out
     assert same_tables.main([str(left)]) == 2
+
+
+def test_by_a_column_compares_each_group_apart(tmp_path, table, capsys):
+    table["controller"] = ["a", "a", "b", "b"]
+    moved = table.copy()
+    moved.loc[3, "effort"] = 0.5  # only a row of controller b moves
+    left, right = _store(tmp_path / "a", table), _store(tmp_path / "b", moved)
+    assert same_tables.main(["--by-how-much", "--by", "controller", str(left), str(right)]) == 1
+    out = capsys.readouterr().out
+    assert "controller = a: bitwise identical" in out
+    assert "controller = b: converged in both: 1 rows; converged flips: 0" in out
+    assert "column effort differs (max abs 0.5" in out
+    # grouped, identical tables pass; an unknown column is named
+    assert same_tables.main(["--by", "controller", str(left), str(left)]) == 0
+    assert same_tables.main(["--by", "nothing", str(left), str(left)]) == 1
+    assert "no column 'nothing'" in capsys.readouterr().out
+    assert same_tables.main(["--by"]) == 2

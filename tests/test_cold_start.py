@@ -117,3 +117,37 @@ def test_a_study_killed_after_its_kernels_compiled_leaves_them_to_the_next_run(t
     assert resumed.returncode == 0, resumed.stderr
     assert (out / "trajectories.parquet").exists()
     assert _kernel_files(cache) == written, "the resumed run compiled a kernel again"
+
+
+# two kernels compiled inside keeping_deferred(): no restart inside, one when it ends
+DEFERRED = """
+import os, signal
+import taichi as ti
+from fomc.engine import solve
+from fomc.engine.runtime import ensure_runtime, keeping_deferred
+from fomc.model.problems import get_problem
+from fomc.model.problems.relaxation import relaxation_problem
+
+ensure_runtime("cpu")
+program = lambda: ti.lang.impl.get_runtime().prog
+start = program()
+with keeping_deferred():
+    solve(relaxation_problem(2), [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)
+    duffing = get_problem("duffing_open_loop")
+    solve(duffing, [0.1, 0.2], duffing.default_params, alpha=0.98, dt=0.01, t_end=0.1)
+    print("inside:", "same runtime" if program() is start else "restarted", flush=True)
+print("after:", "same runtime" if program() is start else "restarted", flush=True)
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_kernels_compiled_in_a_deferred_block_are_kept_once_when_it_ends(tmp_path):
+    cache = tmp_path / "ticache"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "TI_OFFLINE_CACHE_FILE_PATH": str(cache),
+           "FOMC_THREADS": "1"}  # fmt: skip
+    killed = subprocess.run([sys.executable, "-c", DEFERRED], capture_output=True, text=True,
+                            env=env, cwd=ROOT, timeout=600)  # fmt: skip
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    assert "inside: same runtime" in killed.stdout, killed.stdout
+    assert "after: restarted" in killed.stdout, killed.stdout
+    assert len(_kernel_files(cache)) == 2, _kernel_files(cache)  # both, though killed

@@ -138,16 +138,36 @@ def compile_seconds_since_start() -> float:
     return float(ti.lang.impl.get_runtime().prog.get_total_compilation_time())
 
 
+_keeping_deferred = 0  # depth of keeping_deferred() blocks
+
+
+@contextlib.contextmanager
+def keeping_deferred():
+    """Within the block, :func:`keep_compiled_kernels` waits: the kernels compiled in it are
+    written once, when it ends. For a short stretch that compiles several kernels and launches
+    them again (the orbit search: two kernels, each launched two or three times in about 2 s),
+    one restart of Taichi instead of one per kernel, and no rebuilding of a kernel's IR after each;
+    a kill inside the block loses at most what it compiled."""
+    global _keeping_deferred
+    _keeping_deferred += 1
+    try:
+        yield
+    finally:
+        _keeping_deferred -= 1
+        if _keeping_deferred == 0:
+            keep_compiled_kernels()
+
+
 def keep_compiled_kernels() -> bool:
     """:func:`flush_kernel_cache` if kernels were compiled since Taichi last started; True if it
-    flushed.
+    flushed (never inside :func:`keeping_deferred`).
 
     A flush restarts Taichi, after which every kernel of the process is built again from its
     source at its next launch (its Taichi IR, then loaded from the disk cache: 0.3-1.5 s for a
     closed-loop kernel). When every kernel launched since the last start came from the disk
     cache there is nothing to keep, so a run whose kernels are all cached restarts nothing.
     """
-    if compile_seconds_since_start() < KEEP_AFTER_SECONDS:
+    if _keeping_deferred or compile_seconds_since_start() < KEEP_AFTER_SECONDS:
         return False
     flush_kernel_cache()
     return True

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fomc.engine.runtime import keeping_deferred
 from fomc.errors import FomcInputError
 from fomc.model.loop import adjusted_step, run_loop
 from fomc.model.plants.base import Plant
@@ -169,6 +170,7 @@ def _distance_per_period(y: np.ndarray, reference: np.ndarray, per_period: int) 
     )
 
 
+@keeping_deferred()  # its kernels written to the disk cache once, when the search ends
 def find_orbits(
     plant: Plant,
     *,

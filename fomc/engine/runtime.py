@@ -12,9 +12,10 @@ Settings (fixed, so that results are reproducible bit for bit on a given machine
 * ``cpu_max_num_threads``: ``FOMC_THREADS`` from the environment, else the number of CPUs.
 * ``cfg_optimization = False``: Taichi's own control-flow-graph passes (store forwarding and dead
   store elimination on its IR) took most of a closed-loop kernel's compile time (adaptive study
-  kernel: 8.4 s of 8.4 s -> 2.4 s without them, in alternating runs on the development machine);
-  LLVM's own passes, which run after them anyway, do the same work, and the kernels' rates stay
-  within the machine's noise (``fomc bench``, section 7 and the README's Speed section).
+  kernel: 8.6 s with them, 2.3 s without, ``fomc bench`` section 7); LLVM's own passes, which run
+  after them anyway, do the same work, and the kernel's rate stays within the machine's noise
+  (the same section times it under both settings). Results move in the last digits, as with any
+  change of the generated code (README, "What the speed changes moved").
 """
 
 from __future__ import annotations

@@ -12,18 +12,29 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# one tiny solve; then the process kills itself (no atexit, no Taichi finalize) when told to
-SOLVE = """
+# A closed loop: its compile (1-2 s) and its load from the cache (4-35 ms) lie on either side of
+# KEEP_AFTER_SECONDS (0.1 s) by a wide margin; a 2-state relaxation compiles in 0.06-0.2 s.
+LOOP = """
+from fomc.model.controllers.adaptive import Adaptive
+from fomc.model.loop import run_loop
+from fomc.model.plants import get_plant
+
+def loop():
+    duffing = get_plant("duffing")
+    return run_loop(duffing, Adaptive(t_on=0.0), initial_states=[[0.15, 0.1], [0.2, 0.0]],
+                    alpha=0.98, dt=0.01, t_end=0.1, period=duffing.period)
+"""
+
+# one small solve; then the process kills itself (no atexit, no Taichi finalize) when told to
+SOLVE = LOOP + """
 import os, signal, sys, time
 import taichi as ti
-from fomc.engine import solve
 from fomc.engine.runtime import ensure_runtime
-from fomc.model.problems.relaxation import relaxation_problem
 
 ensure_runtime("cpu")
 program = ti.lang.impl.get_runtime().prog
 start = time.perf_counter()
-solution = solve(relaxation_problem(2), [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)
+solution = loop()
 print(f"first launch {time.perf_counter() - start:.2f} s", flush=True)
 assert solution.counters["wall_includes_compile"]
 print("restarted" if ti.lang.impl.get_runtime().prog is not program else "same runtime", flush=True)
@@ -120,19 +131,18 @@ def test_a_study_killed_after_its_kernels_compiled_leaves_them_to_the_next_run(t
 
 
 # two kernels compiled inside keeping_deferred(): no restart inside, one when it ends
-DEFERRED = """
+DEFERRED = LOOP + """
 import os, signal
 import taichi as ti
 from fomc.engine import solve
 from fomc.engine.runtime import ensure_runtime, keeping_deferred
 from fomc.model.problems import get_problem
-from fomc.model.problems.relaxation import relaxation_problem
 
 ensure_runtime("cpu")
 program = lambda: ti.lang.impl.get_runtime().prog
 start = program()
 with keeping_deferred():
-    solve(relaxation_problem(2), [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)
+    loop()
     duffing = get_problem("duffing_open_loop")
     solve(duffing, [0.1, 0.2], duffing.default_params, alpha=0.98, dt=0.01, t_end=0.1)
     print("inside:", "same runtime" if program() is start else "restarted", flush=True)

@@ -126,8 +126,9 @@ def flush_kernel_cache(**overrides) -> None:
 
 #: Compile time [s] since Taichi last started above which :func:`keep_compiled_kernels` writes the
 #: disk cache. Taichi counts loading a kernel from the cache as compile time too: 4-35 ms here for
-#: fomc's kernels, the closed loop's included; compiling its smallest kernel (a 2-state
-#: relaxation) takes 0.2-0.5 s, a closed loop 0.4-10 s. What a kill can lose is below this.
+#: fomc's kernels, the closed loop's included; compiling a closed loop takes 1-2.5 s (its
+#: smallest kernel, a 2-state relaxation, 0.06-0.2 s, which may then go unkept: a kill loses at
+#: most that). What a kill can lose is below this.
 KEEP_AFTER_SECONDS = 0.1
 
 

@@ -73,3 +73,28 @@ def test_compile_times_are_first_launches_on_an_empty_cache_of_their_own(tmp_pat
     assert path == again and Path(path) != mine and cached == []
     assert os.environ[variable] == str(mine) and not Path(path).exists()
     assert np.array_equal(run(), before)
+
+
+def test_the_previous_taichi_setting_is_timed_and_fomcs_own_comes_back(tmp_path, monkeypatch):
+    """Section 7's previous design: the launches run under the Taichi setting it names, and the
+    runtime is back on fomc's own settings afterwards (its CFG passes off)."""
+    import taichi as ti
+
+    from fomc.apps.bench import PREVIOUS_TAICHI, _compile_seconds
+    from fomc.engine import solve
+    from fomc.model.problems.relaxation import relaxation_problem
+
+    monkeypatch.setenv("TI_OFFLINE_CACHE_FILE_PATH", str(tmp_path / "mine"))
+    problem = relaxation_problem(2)
+    settings = []
+
+    def launch():
+        settings.append(ti.lang.impl.current_cfg().cfg_optimization)
+        solve(problem, [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)
+
+    assert PREVIOUS_TAICHI == {"cfg_optimization": True}
+    seconds = _compile_seconds({"first": launch}, **PREVIOUS_TAICHI)
+    assert seconds["first"] > 0 and settings == [True]
+    assert ti.lang.impl.current_cfg().cfg_optimization is False
+    _compile_seconds({"again": launch})
+    assert settings == [True, False]

@@ -31,6 +31,7 @@ Sections:
    an empty disk cache of the bench's own (full run only).
 """
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -273,6 +274,30 @@ class _Report:
 PREVIOUS_TAICHI = {"cfg_optimization": True}
 
 
+CACHE_VARIABLE = "TI_OFFLINE_CACHE_FILE_PATH"  # Taichi reads it on every start
+
+
+@contextlib.contextmanager
+def _own_caches(count: int):
+    """``count`` empty Taichi disk caches of the bench's own (paths), for the block; afterwards
+    the process's cache setting is back, Taichi starts again on it with fomc's own settings, and
+    the bench's caches are gone."""
+    from fomc.engine.runtime import flush_kernel_cache
+
+    before = os.environ.get(CACHE_VARIABLE)
+    paths = [tempfile.mkdtemp(prefix="fomc-bench-cache-") for _ in range(count)]
+    try:
+        yield paths
+    finally:
+        if before is None:
+            os.environ.pop(CACHE_VARIABLE, None)
+        else:
+            os.environ[CACHE_VARIABLE] = before
+        flush_kernel_cache()
+        for path in paths:
+            shutil.rmtree(path, ignore_errors=True)
+
+
 def _compile_seconds(launches: dict, **taichi_options) -> dict:
     """Each kernel's first launch after Taichi starts again on an empty disk cache of its own: a
     compile (its run, 2 trajectories of 50 steps, is negligible), with ``taichi_options`` over
@@ -280,24 +305,14 @@ def _compile_seconds(launches: dict, **taichi_options) -> dict:
     which holds every kernel of this run."""
     from fomc.engine.runtime import flush_kernel_cache
 
-    variable = "TI_OFFLINE_CACHE_FILE_PATH"  # Taichi reads it on every start
-    before = os.environ.get(variable)
-    path = tempfile.mkdtemp(prefix="fomc-bench-cache-")
-    os.environ[variable] = path
-    try:
+    with _own_caches(1) as (path,):
+        os.environ[CACHE_VARIABLE] = path
         flush_kernel_cache(**taichi_options)
         seconds = {}
         for name, launch in launches.items():
             start = time.perf_counter()
             launch()
             seconds[name] = time.perf_counter() - start
-    finally:
-        if before is None:
-            os.environ.pop(variable, None)
-        else:
-            os.environ[variable] = before
-        flush_kernel_cache()
-        shutil.rmtree(path, ignore_errors=True)
     return seconds
 
 
@@ -522,23 +537,12 @@ def _rate_by_setting(study: _Study, batch: int, n_steps: int, memory) -> dict:
     controller = study.setup.loop.controllers[0]
     settings = {"fomc's (CFG passes off)": {}, "previous (CFG passes on)": PREVIOUS_TAICHI}
     best = dict.fromkeys(settings, math.inf)
-    variable = "TI_OFFLINE_CACHE_FILE_PATH"  # a cache for each: no setting loads the other's code
-    before = os.environ.get(variable)
-    paths = {name: tempfile.mkdtemp(prefix="fomc-bench-setting-") for name in settings}
-    try:
+    with _own_caches(len(settings)) as paths:  # a cache for each: none loads the other's code
         for _ in range(2):
-            for name, options in settings.items():
-                os.environ[variable] = paths[name]
+            for (name, options), path in zip(settings.items(), paths, strict=True):
+                os.environ[CACHE_VARIABLE] = path
                 flush_kernel_cache(**options)
                 study.run(controller, 2, 50, memory)
                 solution = study.run(controller, batch, n_steps, memory)
                 best[name] = min(best[name], solution.wall_seconds)
-    finally:
-        if before is None:
-            os.environ.pop(variable, None)
-        else:
-            os.environ[variable] = before
-        flush_kernel_cache()
-        for path in paths.values():
-            shutil.rmtree(path, ignore_errors=True)
     return {name: batch * n_steps / seconds for name, seconds in best.items()}

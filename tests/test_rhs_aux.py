@@ -36,3 +36,53 @@ def test_one_evaluation_for_right_side_and_signals_marches_the_same_loop():
     scale = np.abs(apart.y).max()
     assert np.abs(joint.y - apart.y).max() <= 1e-11 * scale
     assert np.abs(joint.aux - apart.aux).max() <= 1e-11 * np.abs(apart.aux).max()
+
+
+def _delayed_signal_problem(with_rhs_aux: bool):
+    """D^a y = -y + s(t - 1) with the recorded signal s = 1 + y: f_0 = -y0 + s(0) reads the
+    prehistory of s, which is s(0) only once the signal at step 0 is stored. The closed loops of
+    fomc's own controllers have u(0) = 0 either way, so they cannot tell the order apart."""
+    import taichi as ti
+
+    from fomc.engine.problem import FractionalProblem, past_value
+
+    @ti.func
+    def signals(t, y, traj, step, params: ti.template(), past: ti.template()):
+        return ti.Vector([1.0 + y[0]], dt=ti.f64)
+
+    @ti.func
+    def rhs(t, y, traj, step, params: ti.template(), past: ti.template()):
+        delay_steps = ti.i32(params[traj, 0])
+        return ti.Vector([-y[0] + past_value(past, traj, 1, step - delay_steps)], dt=ti.f64)
+
+    @ti.func
+    def rhs_aux(t, y, traj, step, params: ti.template(), past: ti.template()):
+        return rhs(t, y, traj, step, params, past), signals(t, y, traj, step, params, past)
+
+    return FractionalProblem(
+        name="delayed_signal", n_state=1, n_params=1, rhs=rhs, state_names=("y",),
+        param_names=("delay_steps",), max_delay=1.0, n_aux=1, aux=signals, aux_names=("s",),
+        rhs_aux=rhs_aux if with_rhs_aux else None,
+    )  # fmt: skip
+
+
+def test_step_zero_reads_the_prehistory_of_its_own_signals():
+    """The engine's two passes of rhs_aux at step 0 give the f_0 of aux-then-rhs, which the NumPy
+    implementation also computes: y stays near its exact value, not near that of s(0) = 0."""
+    from fomc.engine.reference import solve_reference
+
+    dt, t_end, y0 = 0.01, 0.5, 0.5
+    runs = {
+        name: solve(_delayed_signal_problem(joint), [y0], [round(1.0 / dt)], alpha=0.9, dt=dt,
+                    t_end=t_end)
+        for name, joint in (("joint", True), ("apart", False))
+    }  # fmt: skip
+    _, reference = solve_reference(
+        _delayed_signal_problem(False), np.array([[y0]]), np.array([[round(1.0 / dt)]]),
+        alpha=0.9, dt=dt, t_end=t_end,
+    )  # fmt: skip
+    # within the delay, D^a y = -y + 1 + y0: y = (1 + y0) - (1 + y0 - y0) E_a(-t^a), moving up
+    assert runs["joint"].y[0, -1, 0] > y0 + 0.1
+    for run in runs.values():
+        assert np.abs(run.y[0] - reference).max() <= 1e-12
+        assert np.abs(run.aux[0, :, 0] - (1.0 + run.y[0, :, 0])).max() <= 1e-15

@@ -175,13 +175,27 @@ def _build_kernel(
                 for i in ti.static(range(n_state)):
                     past[traj, i, window] = y_0[i]
                 store_state(past, traj, 0, y_0)
-                if ti.static(n_aux > 0):
-                    store_signals(past, traj, 0, aux(0.0, y_0, traj, 0, params, past))
-                    for j in ti.static(range(n_aux)):
-                        past[traj, n_state + j, window] = past[traj, n_state + j, 0]
                 code = check(0.0, y_0, traj, params, state_bound)
-                # f_0 reads the prehistory, which holds the signals at 0: so not through accept
-                f_0 = rhs(0.0, y_0, traj, 0, params, past)
+                # f_0 reads the prehistory, which holds the signals at 0: so the signals first,
+                # then f_0, not through accept; with rhs_aux, as two passes of one call, so that
+                # the kernel holds one copy less of its right side's code (a control law's: a
+                # quarter of a closed loop's compile time, fomc bench section 7)
+                f_0 = vector(0.0)
+                if ti.static(has_rhs_aux):
+                    for evaluation in range(2):
+                        f_pass, signals_0 = rhs_aux(0.0, y_0, traj, 0, params, past)
+                        f_0 = f_pass  # the second pass's stays: it read the prehistory
+                        if evaluation == 0:
+                            store_signals(past, traj, 0, signals_0)
+                            for j in ti.static(range(n_aux)):
+                                past[traj, n_state + j, window] = signals_0[j]
+                else:
+                    if ti.static(n_aux > 0):
+                        store_signals(past, traj, 0, aux(0.0, y_0, traj, 0, params, past))
+                        for j in ti.static(range(n_aux)):
+                            past[traj, n_state + j, window] = past[traj, n_state + j, 0]
+                    f_plain_0 = rhs(0.0, y_0, traj, 0, params, past)
+                    f_0 = f_plain_0
                 record(memory_state, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
                 if ti.static(has_observer):

@@ -220,12 +220,14 @@ def counted_flops(memory: dict, n_state: int, n_steps: int) -> float:
     return n_state * (per_component + 6.0)
 
 
-def peak_gflops(threads: int, arch: str = "cpu", repeats: int = 3) -> float:
+def peak_gflops(threads: int, arch: str = "cpu", repeats: int = 5) -> float:
     """The machine's multiply-add rate from a Taichi kernel: 128 independent values per task,
     each multiplied and added to in turn (no fused multiply-add: Taichi's JIT emits none), one task
     per thread on a CPU (as the engine runs trajectories), 2^16 GPU threads on CUDA; best of
-    ``repeats``, GFLOP/s."""
-    values, rounds = 128, 400_000
+    ``repeats`` of about 0.1-0.2 s each (shorter ones, a few ms, came out anywhere from 48 to
+    84 GFLOP/s on a virtual machine whose other work steals a core now and then, and the engine's
+    history sum then showed over 100 % of that "peak"), GFLOP/s."""
+    values, rounds = 128, 20_000_000
     grain = TASK_GRAIN if arch == "cpu" else 1
     tasks = threads if arch == "cpu" else 1 << 16
 

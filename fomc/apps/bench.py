@@ -224,9 +224,9 @@ def peak_gflops(threads: int, arch: str = "cpu", repeats: int = 5) -> float:
     """The machine's multiply-add rate from a Taichi kernel: 128 independent values per task,
     each multiplied and added to in turn (no fused multiply-add: Taichi's JIT emits none), one task
     per thread on a CPU (as the engine runs trajectories), 2^16 GPU threads on CUDA; best of
-    ``repeats`` of about 0.1-0.2 s each (shorter ones, a few ms, came out anywhere from 48 to
-    84 GFLOP/s on a virtual machine whose other work steals a core now and then, and the engine's
-    history sum then showed over 100 % of that "peak"), GFLOP/s."""
+    ``repeats`` of about 0.1-0.2 s each (runs of a few ms gave 48-56 GFLOP/s on a virtual machine
+    where these give 104, and the engine's history sum then showed over 100 % of that "peak"),
+    GFLOP/s."""
     values, rounds = 128, 20_000_000
     grain = TASK_GRAIN if arch == "cpu" else 1
     tasks = threads if arch == "cpu" else 1 << 16

@@ -1,0 +1,135 @@
+"""The compressed memory's mode recursion alone, as fomc runs it and with the modes in the task's
+own registers: how much the second layout would give, and what it costs to compile.
+
+    python scripts/modes_microbench.py [--modes K] [--states S] [--steps N]
+
+Both kernels march B = 16 trajectories on one thread; each step updates K modes of S components,
+
+    H_k,i = e^(-s_k) H_k,i + leaving_i,   P_i += A_k H_k,i,   C_i += B_k H_k,i,
+
+with ``leaving`` a stand-in for the value leaving the exact window (fed back from P + C, so that
+nothing can be hoisted out of the time loop):
+
+* ``fomc (array)``: the modes in a float64 array, loops over k at run time and over i unrolled,
+  which is what fomc.engine.memory.compressed does;
+* ``registers``: the modes a local K x S matrix of the task, both loops unrolled at compile time
+  (K a compile-time constant).
+
+It prints each kernel's compile time (first launch), its rate in steps per core-second (best of
+three, process CPU time) and how far the two results differ (LLVM reassociates the sums of the
+second under fast-math). README, "Where the time goes", quotes it; the engine itself keeps the
+first layout (same section: why).
+"""
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+import numpy as np  # noqa: E402
+import taichi as ti  # noqa: E402
+
+TASK_GRAIN = 512  # one trajectory per task, as in fomc.engine.pece
+BATCH = 16
+
+
+def kernels(states: int, modes: int):
+    vector = ti.types.vector(states, ti.f64)
+    array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+    array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+
+    @ti.func
+    def leaving_of(total):
+        leaving = vector(0.0)
+        for i in ti.static(range(states)):
+            leaving[i] = 1e-3 * (i + 1) + total[i] * 1e-9
+        return leaving
+
+    @ti.kernel
+    def in_array(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
+        for task in range(out.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                traj = task // TASK_GRAIN
+                base = traj * modes * states
+                total = vector(0.0)
+                for _ in range(steps):
+                    leaving = leaving_of(total)
+                    predictor, corrector = vector(0.0), vector(0.0)
+                    for k in range(modes):
+                        decay = coefficients[k]
+                        to_predictor = coefficients[modes + k]
+                        to_corrector = coefficients[2 * modes + k]
+                        at = base + k * states
+                        for i in ti.static(range(states)):
+                            mode = decay * storage[at + i] + leaving[i]
+                            storage[at + i] = mode
+                            predictor[i] += to_predictor * mode
+                            corrector[i] += to_corrector * mode
+                    total += predictor + corrector
+                for i in ti.static(range(states)):
+                    out[traj, i] = total[i]
+
+    @ti.kernel
+    def in_registers(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
+        for task in range(out.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                traj = task // TASK_GRAIN
+                local = ti.Matrix.zero(ti.f64, modes, states)
+                total = vector(0.0)
+                for _ in range(steps):
+                    leaving = leaving_of(total)
+                    predictor, corrector = vector(0.0), vector(0.0)
+                    for k in ti.static(range(modes)):
+                        decay = coefficients[k]
+                        to_predictor = coefficients[modes + k]
+                        to_corrector = coefficients[2 * modes + k]
+                        for i in ti.static(range(states)):
+                            mode = decay * local[k, i] + leaving[i]
+                            local[k, i] = mode
+                            predictor[i] += to_predictor * mode
+                            corrector[i] += to_corrector * mode
+                    total += predictor + corrector
+                for i in ti.static(range(states)):
+                    out[traj, i] = total[i]
+
+    return {"fomc (array)": in_array, "registers": in_registers}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--modes", type=int, default=29, help="K (default 29: tolerance 1e-10)")
+    parser.add_argument("--states", type=int, default=9, help="S (default 9: the adaptive loop)")
+    parser.add_argument("--steps", type=int, default=24000, help="steps per run (default 24000)")
+    args = parser.parse_args()
+    ti.init(arch=ti.cpu, default_fp=ti.f64, fast_math=True, cpu_max_num_threads=1,
+            offline_cache=False, cfg_optimization=False, log_level="warn")  # fmt: skip
+    rates = np.geomspace(1e-4, 3.0, args.modes)
+    rng = np.random.default_rng(0)
+    coefficients = np.concatenate([np.exp(-rates), rng.random(args.modes) * 1e-2,
+                                   rng.random(args.modes) * 1e-2])  # fmt: skip
+    results = {}
+    print(f"K = {args.modes} modes, S = {args.states} components, {args.steps} steps, "
+          f"B = {BATCH}, one thread")  # fmt: skip
+    for name, kernel in kernels(args.states, args.modes).items():
+        storage = np.zeros(BATCH * args.modes * args.states)
+        out = np.zeros((BATCH, args.states))
+        start = time.perf_counter()
+        kernel(storage, coefficients, out, 10)
+        ti.sync()
+        compile_seconds = time.perf_counter() - start
+        best = np.inf
+        for _ in range(3):
+            storage[:] = 0.0
+            start = time.process_time()
+            kernel(storage, coefficients, out, args.steps)
+            ti.sync()
+            best = min(best, time.process_time() - start)
+        results[name] = out.copy()
+        print(f"  {name:<13} compile {compile_seconds:5.2f} s   "
+              f"{BATCH * args.steps / best:9.3g} steps per core-second")  # fmt: skip
+    first, second = results.values()
+    print(f"  largest relative difference of the results: {np.abs(second / first - 1).max():.2g}")
+
+
+if __name__ == "__main__":
+    main()

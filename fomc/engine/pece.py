@@ -178,8 +178,8 @@ def _build_kernel(
                 code = check(0.0, y_0, traj, params, state_bound)
                 # f_0 reads the prehistory, which holds the signals at 0: so the signals first,
                 # then f_0, not through accept; with rhs_aux, as two passes of one call, so that
-                # the kernel holds one copy less of its right side's code (a control law's: a
-                # quarter of a closed loop's compile time, fomc bench section 7)
+                # the kernel holds one copy less of its right side's code (a control law's: about
+                # a fifth of a closed loop's compile time, fomc bench section 7)
                 f_0 = vector(0.0)
                 if ti.static(has_rhs_aux):
                     for evaluation in range(2):

@@ -26,7 +26,8 @@ To define a problem (one module, then an entry in :mod:`fomc.model.problems`):
    ``(rhs(...), aux(...))`` bit for bit: the engine then evaluates that work once per accepted
    state instead of twice. It is called after the state at ``step`` is stored and before its
    signals are, so it must not read the signals of the current step (a delay of at least one
-   step, as every delayed read has).
+   step, as every delayed read has). At step 0 the engine calls it twice: for the signals at 0,
+   then, once they fill the prehistory, for f_0 (whose delayed reads see that prehistory).
 5. Optionally give ``state_check(t, y, traj, params) -> i32``: 0 when the state is admissible,
    else a code >= 16 (see :class:`fomc.engine.status.Status`); the trajectory then stops with it.
 6. Optionally tabulate ``n_tabulated`` signals of t alone that repeat with the ring's period

@@ -13,7 +13,9 @@ nothing can be hoisted out of the time loop):
 * ``fomc (array)``: the modes in a float64 array, loops over k at run time and over i unrolled,
   which is what fomc.engine.memory.compressed does;
 * ``registers``: the modes a local K x S matrix of the task, both loops unrolled at compile time
-  (K a compile-time constant).
+  (K a compile-time constant);
+* the same, with the update in a ``ti.func`` taking the matrix as a template argument and the step
+  under an ``if code == 0`` as in the engine's march.
 
 It prints each kernel's compile time (first launch), its rate in steps per core-second (best of
 three, process CPU time) and how far the two results differ (LLVM reassociates the sums of the
@@ -33,16 +35,18 @@ TASK_GRAIN = 512  # one trajectory per task, as in fomc.engine.pece
 BATCH = 16
 
 
-def kernels(states: int, modes: int):
+def kernels(states: int, modes: int, libm_calls: int = 0):
     vector = ti.types.vector(states, ti.f64)
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 
     @ti.func
-    def leaving_of(total):
+    def leaving_of(total, libm_calls: ti.template()):
         leaving = vector(0.0)
         for i in ti.static(range(states)):
             leaving[i] = 1e-3 * (i + 1) + total[i] * 1e-9
+        for j in ti.static(range(libm_calls)):  # as a control law's cos(w t) would be
+            leaving[j % states] += 1e-12 * ti.cos(total[j % states])
         return leaving
 
     @ti.kernel
@@ -53,7 +57,7 @@ def kernels(states: int, modes: int):
                 base = traj * modes * states
                 total = vector(0.0)
                 for _ in range(steps):
-                    leaving = leaving_of(total)
+                    leaving = leaving_of(total, libm_calls)
                     predictor, corrector = vector(0.0), vector(0.0)
                     for k in range(modes):
                         decay = coefficients[k]
@@ -77,7 +81,7 @@ def kernels(states: int, modes: int):
                 local = ti.Matrix.zero(ti.f64, modes, states)
                 total = vector(0.0)
                 for _ in range(steps):
-                    leaving = leaving_of(total)
+                    leaving = leaving_of(total, libm_calls)
                     predictor, corrector = vector(0.0), vector(0.0)
                     for k in ti.static(range(modes)):
                         decay = coefficients[k]
@@ -92,7 +96,40 @@ def kernels(states: int, modes: int):
                 for i in ti.static(range(states)):
                     out[traj, i] = total[i]
 
-    return {"fomc (array)": in_array, "registers": in_registers}
+    @ti.func
+    def update(local: ti.template(), coefficients: ti.template(), leaving):
+        predictor, corrector = vector(0.0), vector(0.0)
+        for k in ti.static(range(modes)):
+            decay = coefficients[k]
+            to_predictor = coefficients[modes + k]
+            to_corrector = coefficients[2 * modes + k]
+            for i in ti.static(range(states)):
+                mode = decay * local[k, i] + leaving[i]
+                local[k, i] = mode
+                predictor[i] += to_predictor * mode
+                corrector[i] += to_corrector * mode
+        return predictor, corrector
+
+    @ti.kernel
+    def as_the_engine_calls(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
+        for task in range(out.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                traj = task // TASK_GRAIN
+                local = ti.Matrix.zero(ti.f64, modes, states)
+                total = vector(0.0)
+                code = 0
+                for _ in range(steps):
+                    if code == 0:
+                        leaving = leaving_of(total, libm_calls)
+                        predictor, corrector = update(local, coefficients, leaving)
+                        total += predictor + corrector
+                        if total[0] > 1e300:
+                            code = 1
+                for i in ti.static(range(states)):
+                    out[traj, i] = total[i]
+
+    return {"fomc (array)": in_array, "registers": in_registers,
+            "registers, in a ti.func under the march's if": as_the_engine_calls}  # fmt: skip
 
 
 def main() -> None:
@@ -100,6 +137,8 @@ def main() -> None:
     parser.add_argument("--modes", type=int, default=29, help="K (default 29: tolerance 1e-10)")
     parser.add_argument("--states", type=int, default=9, help="S (default 9: the adaptive loop)")
     parser.add_argument("--steps", type=int, default=24000, help="steps per run (default 24000)")
+    parser.add_argument("--libm-calls", type=int, default=0,
+                        help="libm cos calls per step between the mode updates (default 0)")
     args = parser.parse_args()
     ti.init(arch=ti.cpu, default_fp=ti.f64, fast_math=True, cpu_max_num_threads=1,
             offline_cache=False, cfg_optimization=False, log_level="warn")  # fmt: skip
@@ -109,8 +148,8 @@ def main() -> None:
                                    rng.random(args.modes) * 1e-2])  # fmt: skip
     results = {}
     print(f"K = {args.modes} modes, S = {args.states} components, {args.steps} steps, "
-          f"B = {BATCH}, one thread")  # fmt: skip
-    for name, kernel in kernels(args.states, args.modes).items():
+          f"B = {BATCH}, one thread, {args.libm_calls} libm calls per step")  # fmt: skip
+    for name, kernel in kernels(args.states, args.modes, args.libm_calls).items():
         storage = np.zeros(BATCH * args.modes * args.states)
         out = np.zeros((BATCH, args.states))
         start = time.perf_counter()
@@ -125,10 +164,11 @@ def main() -> None:
             ti.sync()
             best = min(best, time.process_time() - start)
         results[name] = out.copy()
-        print(f"  {name:<13} compile {compile_seconds:5.2f} s   "
+        print(f"  {name:<46} compile {compile_seconds:5.2f} s   "
               f"{BATCH * args.steps / best:9.3g} steps per core-second")  # fmt: skip
-    first, second = results.values()
-    print(f"  largest relative difference of the results: {np.abs(second / first - 1).max():.2g}")
+    first, *others = results.values()
+    difference = max(float(np.abs(other / first - 1).max()) for other in others)
+    print(f"  largest relative difference of the results: {difference:.2g}")
 
 
 if __name__ == "__main__":

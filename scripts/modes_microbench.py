@@ -15,7 +15,10 @@ nothing can be hoisted out of the time loop):
 * ``registers``: the modes a local K x S matrix of the task, both loops unrolled at compile time
   (K a compile-time constant);
 * the same, with the update in a ``ti.func`` taking the matrix as a template argument and the step
-  under an ``if code == 0`` as in the engine's march.
+  under an ``if code == 0`` as in the engine's march;
+* the same again, storing the step's two sums in an array as fomc's record does (a few stores
+  per step), and, last, storing the previous step's sums instead (carried over a step, as the
+  engine's convolution would read them from the task's own storage).
 
 It prints each kernel's compile time (first launch), its rate in steps per core-second (best of
 three, process CPU time) and how far the two results differ (LLVM reassociates the sums of the
@@ -128,8 +131,51 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
                 for i in ti.static(range(states)):
                     out[traj, i] = total[i]
 
+    @ti.func
+    def march_storing(storage: ti.template(), coefficients: ti.template(), out: ti.template(),
+                      steps, traj, sums_now: ti.template()):  # fmt: skip
+        base = traj * modes * states
+        local = ti.Matrix.zero(ti.f64, modes, states)
+        total = vector(0.0)
+        last_predictor, last_corrector = vector(0.0), vector(0.0)
+        code = 0
+        for n in range(steps):
+            if code == 0:
+                leaving = leaving_of(total, libm_calls)
+                predictor, corrector = update(local, coefficients, leaving)
+                # the two sums into an array, as fomc's record does: this step's, or the
+                # previous step's (carried over a step in the task's own values)
+                stored_predictor, stored_corrector = last_predictor, last_corrector
+                if ti.static(sums_now):
+                    stored_predictor, stored_corrector = predictor, corrector
+                for i in ti.static(range(states)):
+                    storage[base + (n % 4) * states + i] = stored_predictor[i]
+                    storage[base + 4 * states + i] = stored_corrector[i]
+                last_predictor, last_corrector = predictor, corrector
+                total += predictor + corrector
+                if total[0] > 1e300:
+                    code = 1
+        for i in ti.static(range(states)):
+            out[traj, i] = total[i]
+
+    @ti.kernel
+    def storing_this_steps_sums(storage: array1, coefficients: array1, out: array2,
+                                steps: ti.i32):  # fmt: skip
+        for task in range(out.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, True)
+
+    @ti.kernel
+    def storing_last_steps_sums(storage: array1, coefficients: array1, out: array2,
+                                steps: ti.i32):  # fmt: skip
+        for task in range(out.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, False)
+
     return {"fomc (array)": in_array, "registers": in_registers,
-            "registers, in a ti.func under the march's if": as_the_engine_calls}  # fmt: skip
+            "registers, in a ti.func under the march's if": as_the_engine_calls,
+            "registers, its sums stored in an array": storing_this_steps_sums,
+            "registers, the previous step's sums stored": storing_last_steps_sums}  # fmt: skip
 
 
 def main() -> None:

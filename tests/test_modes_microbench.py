@@ -16,6 +16,6 @@ def test_the_layouts_compute_the_same_recursion():
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
     lines = run.stdout.splitlines()
-    assert sum("steps per core-second" in line for line in lines) == 3
+    assert sum("steps per core-second" in line for line in lines) == 5
     difference = float(lines[-1].rsplit(" ", 1)[1])
     assert difference <= 1e-12

@@ -12,10 +12,9 @@ nothing can be hoisted out of the time loop):
 
 * ``fomc (array)``: the modes in a float64 array, loops over k at run time and over i unrolled,
   which is what fomc.engine.memory.compressed does;
-* ``registers``: the modes a local K x S matrix of the task, both loops unrolled at compile time
-  (K a compile-time constant);
-* the same, with the update in a ``ti.func`` taking the matrix as a template argument and the step
-  under an ``if code == 0`` as in the engine's march;
+* ``registers``: the modes a local K x S matrix of the task (handed to the update, a ``ti.func``,
+  as a template argument), both loops unrolled at compile time (K a compile-time constant);
+* the same, the step under an ``if code == 0`` as in the engine's march;
 * the same again, storing the step's two sums in an array as fomc's record does (a few stores
   per step), and, last, storing the previous step's sums instead (carried over a step, as the
   engine's convolution would read them from the task's own storage).
@@ -76,29 +75,6 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
                 for i in ti.static(range(states)):
                     out[traj, i] = total[i]
 
-    @ti.kernel
-    def in_registers(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
-        for task in range(out.shape[0] * TASK_GRAIN):
-            if task % TASK_GRAIN == 0:
-                traj = task // TASK_GRAIN
-                local = ti.Matrix.zero(ti.f64, modes, states)
-                total = vector(0.0)
-                for _ in range(steps):
-                    leaving = leaving_of(total, libm_calls)
-                    predictor, corrector = vector(0.0), vector(0.0)
-                    for k in ti.static(range(modes)):
-                        decay = coefficients[k]
-                        to_predictor = coefficients[modes + k]
-                        to_corrector = coefficients[2 * modes + k]
-                        for i in ti.static(range(states)):
-                            mode = decay * local[k, i] + leaving[i]
-                            local[k, i] = mode
-                            predictor[i] += to_predictor * mode
-                            corrector[i] += to_corrector * mode
-                    total += predictor + corrector
-                for i in ti.static(range(states)):
-                    out[traj, i] = total[i]
-
     @ti.func
     def update(local: ti.template(), coefficients: ti.template(), leaving):
         predictor, corrector = vector(0.0), vector(0.0)
@@ -112,6 +88,20 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
                 predictor[i] += to_predictor * mode
                 corrector[i] += to_corrector * mode
         return predictor, corrector
+
+    @ti.kernel
+    def in_registers(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
+        for task in range(out.shape[0] * TASK_GRAIN):
+            if task % TASK_GRAIN == 0:
+                traj = task // TASK_GRAIN
+                local = ti.Matrix.zero(ti.f64, modes, states)
+                total = vector(0.0)
+                for _ in range(steps):
+                    leaving = leaving_of(total, libm_calls)
+                    predictor, corrector = update(local, coefficients, leaving)
+                    total += predictor + corrector
+                for i in ti.static(range(states)):
+                    out[traj, i] = total[i]
 
     @ti.kernel
     def as_the_engine_calls(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
@@ -173,7 +163,7 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
                 march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, False)
 
     return {"fomc (array)": in_array, "registers": in_registers,
-            "registers, in a ti.func under the march's if": as_the_engine_calls,
+            "registers, under the march's if": as_the_engine_calls,
             "registers, its sums stored in an array": storing_this_steps_sums,
             "registers, the previous step's sums stored": storing_last_steps_sums}  # fmt: skip
 

@@ -89,37 +89,38 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
                 corrector[i] += to_corrector * mode
         return predictor, corrector
 
+    @ti.func
+    def march_registers(coefficients: ti.template(), out: ti.template(), steps, traj,
+                        under_if: ti.template()):  # fmt: skip
+        local = ti.Matrix.zero(ti.f64, modes, states)
+        total = vector(0.0)
+        code = 0
+        for _ in range(steps):
+            if ti.static(under_if):  # the step as the engine's march runs it
+                if code == 0:
+                    leaving = leaving_of(total, libm_calls)
+                    predictor, corrector = update(local, coefficients, leaving)
+                    total += predictor + corrector
+                    if total[0] > 1e300:
+                        code = 1
+            else:
+                leaving = leaving_of(total, libm_calls)
+                predictor, corrector = update(local, coefficients, leaving)
+                total += predictor + corrector
+        for i in ti.static(range(states)):
+            out[traj, i] = total[i]
+
     @ti.kernel
     def in_registers(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
         for task in range(out.shape[0] * TASK_GRAIN):
             if task % TASK_GRAIN == 0:
-                traj = task // TASK_GRAIN
-                local = ti.Matrix.zero(ti.f64, modes, states)
-                total = vector(0.0)
-                for _ in range(steps):
-                    leaving = leaving_of(total, libm_calls)
-                    predictor, corrector = update(local, coefficients, leaving)
-                    total += predictor + corrector
-                for i in ti.static(range(states)):
-                    out[traj, i] = total[i]
+                march_registers(coefficients, out, steps, task // TASK_GRAIN, False)
 
     @ti.kernel
     def as_the_engine_calls(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
         for task in range(out.shape[0] * TASK_GRAIN):
             if task % TASK_GRAIN == 0:
-                traj = task // TASK_GRAIN
-                local = ti.Matrix.zero(ti.f64, modes, states)
-                total = vector(0.0)
-                code = 0
-                for _ in range(steps):
-                    if code == 0:
-                        leaving = leaving_of(total, libm_calls)
-                        predictor, corrector = update(local, coefficients, leaving)
-                        total += predictor + corrector
-                        if total[0] > 1e300:
-                            code = 1
-                for i in ti.static(range(states)):
-                    out[traj, i] = total[i]
+                march_registers(coefficients, out, steps, task // TASK_GRAIN, True)
 
     @ti.func
     def march_storing(storage: ti.template(), coefficients: ti.template(), out: ti.template(),

@@ -88,6 +88,13 @@ def _build_kernel(
             past[traj, n_state + j, slot] = signals[j]
 
     @ti.func
+    def store_initial_signals(past: ti.template(), traj, signals):
+        # the signals at step 0, which are also their prehistory (the last slot)
+        store_signals(past, traj, 0, signals)
+        for j in ti.static(range(n_aux)):
+            past[traj, n_state + j, past.shape[2] - 1] = signals[j]
+
+    @ti.func
     def accept(past: ti.template(), traj, step, y, t, params: ti.template()):
         # store the accepted state (step >= 1) and its aux signals in the ring; return f(t, y)
         store_state(past, traj, step, y)
@@ -186,14 +193,10 @@ def _build_kernel(
                         f_pass, signals_0 = rhs_aux(0.0, y_0, traj, 0, params, past)
                         f_0 = f_pass  # the second pass's stays: it read the prehistory
                         if evaluation == 0:
-                            store_signals(past, traj, 0, signals_0)
-                            for j in ti.static(range(n_aux)):
-                                past[traj, n_state + j, window] = signals_0[j]
+                            store_initial_signals(past, traj, signals_0)
                 else:
                     if ti.static(n_aux > 0):
-                        store_signals(past, traj, 0, aux(0.0, y_0, traj, 0, params, past))
-                        for j in ti.static(range(n_aux)):
-                            past[traj, n_state + j, window] = past[traj, n_state + j, 0]
+                        store_initial_signals(past, traj, aux(0.0, y_0, traj, 0, params, past))
                     f_plain_0 = rhs(0.0, y_0, traj, 0, params, past)
                     f_0 = f_plain_0
                 record(memory_state, memory_coefficients, traj, 0, f_0)

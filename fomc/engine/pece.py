@@ -16,6 +16,14 @@ loop, so a plain ``for traj in range(B)`` runs B <= 512 trajectories on one core
 runs over ``B * TASK_GRAIN`` iterations, of which every ``TASK_GRAIN``-th does one trajectory,
 which puts each trajectory in a task of its own (``fomc bench`` shows the effect). On CUDA the
 loop runs over B, one GPU thread per trajectory.
+
+A trajectory's parameter row is copied into the task's own storage before its march
+(:class:`_LocalRow`), and the corrector passes run as a loop whose body the compiler knows runs at
+least once: then a value of the row and of t that a step's evaluations share, such as the
+forcing's cos(w t) from :mod:`fomc.engine.trig`, is computed once per step, where the row read
+from its array is read again after every store (Taichi tells LLVM nothing about which arrays
+alias) and the corrector's evaluations inside a loop that may run zero times cannot serve the
+accepted state's (README, "Where the time goes").
 """
 
 import math
@@ -74,6 +82,8 @@ def _build_kernel(
     tabulate_problem = problem.tabulate
     tabulate_observer = observer.tabulate if has_observer else None
     first_table = problem.n_channels
+
+    vector_row = ti.types.vector(max(problem.n_params, 1), ti.f64)
 
     @ti.func
     def store_state(past: ti.template(), traj, step, y):
@@ -151,7 +161,7 @@ def _build_kernel(
     @ti.kernel
     def march(
         initial_state: array2,
-        params: array2,
+        params_array: array2,
         memory_state: memory_array,
         memory_coefficients: array1,
         past: array3,
@@ -173,8 +183,14 @@ def _build_kernel(
         for task in range(initial_state.shape[0] * grain):
             if task % grain == 0:
                 traj = task // grain
+                row = vector_row(0.0)
+                for start in ti.static(range(0, problem.n_params, ROW_CHUNK)):
+                    for j in ti.static(range(start, min(start + ROW_CHUNK, problem.n_params))):
+                        row[j] = params_array[traj, j]
                 if ti.static(n_tab_problem + n_tab_observer > 0):
-                    fill_tables(past, traj, params, observer_settings, dt)
+                    fill_tables(
+                        past, traj, _LocalRow(row, params_array, traj), observer_settings, dt
+                    )
                 y_0 = vector(0.0)
                 for i in ti.static(range(n_state)):
                     y_0[i] = initial_state[traj, i]
@@ -182,7 +198,7 @@ def _build_kernel(
                 for i in ti.static(range(n_state)):
                     past[traj, i, window] = y_0[i]
                 store_state(past, traj, 0, y_0)
-                code = check(0.0, y_0, traj, params, state_bound)
+                code = check(0.0, y_0, traj, _LocalRow(row, params_array, traj), state_bound)
                 # f_0 reads the prehistory, which holds the signals at 0: so the signals first,
                 # then f_0, not through accept; with rhs_aux, as two passes of one call, so that
                 # the kernel holds one copy less of its right side's code (a control law's: about
@@ -190,19 +206,34 @@ def _build_kernel(
                 f_0 = vector(0.0)
                 if ti.static(has_rhs_aux):
                     for evaluation in range(2):
-                        f_pass, signals_0 = rhs_aux(0.0, y_0, traj, 0, params, past)
+                        f_pass, signals_0 = rhs_aux(
+                            0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past
+                        )
                         f_0 = f_pass  # the second pass's stays: it read the prehistory
                         if evaluation == 0:
                             store_initial_signals(past, traj, signals_0)
                 else:
                     if ti.static(n_aux > 0):
-                        store_initial_signals(past, traj, aux(0.0, y_0, traj, 0, params, past))
-                    f_plain_0 = rhs(0.0, y_0, traj, 0, params, past)
+                        store_initial_signals(
+                            past,
+                            traj,
+                            aux(0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past),
+                        )
+                    f_plain_0 = rhs(0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past)
                     f_0 = f_plain_0
                 record(memory_state, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
                 if ti.static(has_observer):
-                    observe(0.0, y_0, traj, 0, params, past, observed, observer_settings)
+                    observe(
+                        0.0,
+                        y_0,
+                        traj,
+                        0,
+                        _LocalRow(row, params_array, traj),
+                        past,
+                        observed,
+                        observer_settings,
+                    )
                 y = y_0
                 completed = 0
                 for n in range(n_steps):
@@ -214,19 +245,34 @@ def _build_kernel(
                         )
                         y_explicit = y_0 + corrector_factor * corrector_sum
                         y_new = y_0 + predictor_factor * predictor_sum
-                        for _ in range(corrector_iterations):
+                        passes = 0
+                        while True:  # >= 1 pass, and the compiler can tell (module docstring)
                             y_new = y_explicit + corrector_factor * rhs(
-                                t, y_new, traj, step, params, past
+                                t, y_new, traj, step, _LocalRow(row, params_array, traj), past
                             )
-                        code = check(t, y_new, traj, params, state_bound)
+                            passes += 1
+                            if passes >= corrector_iterations:
+                                break
+                        code = check(
+                            t, y_new, traj, _LocalRow(row, params_array, traj), state_bound
+                        )
                         if code == 0:
                             y = y_new
                             # a fresh name on purpose: see the scoping note in engine/problem.py
-                            f_new = accept(past, traj, step, y, t, params)
+                            f_new = accept(
+                                past, traj, step, y, t, _LocalRow(row, params_array, traj)
+                            )
                             record(memory_state, memory_coefficients, traj, step, f_new)
                             if ti.static(has_observer):
                                 observe(
-                                    t, y, traj, step, params, past, observed, observer_settings
+                                    t,
+                                    y,
+                                    traj,
+                                    step,
+                                    _LocalRow(row, params_array, traj),
+                                    past,
+                                    observed,
+                                    observer_settings,
                                 )
                             if step % save_every == 0:
                                 save(
@@ -245,6 +291,34 @@ def _build_kernel(
                 steps_completed[traj] = completed
 
     return march
+
+
+#: The row is copied in unrolled runs of this many columns: Taichi warns about an unrolled loop
+#: of more than 32 (a compile-time concern that does not apply to a straight copy).
+ROW_CHUNK = 32
+
+
+class _LocalRow:
+    """A trajectory's parameter row held in its task's storage (``row``, a ``ti.Vector`` of the
+    kernel), read the way every ``ti.func`` reads the parameter array: ``params[traj, column]``.
+    A compile-time ``column`` reads the copy; a column computed at run time (a series'
+    coefficients in a loop) reads ``array`` itself, so that the copy never needs run-time
+    indexing, which would move all of it from registers to the stack."""
+
+    # makes Taichi's frontend take the constructor for its own, so it does not warn that a
+    # Python function is called inside a kernel (it is evaluated while the kernel is compiled)
+    _is_taichi_function = False
+
+    def __init__(self, row, array, traj) -> None:
+        self.row, self.array, self.traj = row, array, traj
+
+    def __getitem__(self, index):
+        from taichi.lang import impl
+
+        _, column = index
+        if isinstance(column, int):
+            return impl.subscript(None, self.row, column)
+        return impl.subscript(None, self.array, self.traj, column)
 
 
 def _kernel_for(

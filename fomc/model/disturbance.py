@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import taichi as ti
 
+from fomc.engine import trig
 from fomc.errors import FomcInputError
 from fomc.model.params import Block
 
@@ -106,7 +107,7 @@ def disturbance_function(start: int) -> Callable:
             # an unused slot (amplitude 0) would add exactly 0 after a sine: skip the sine
             if amplitude != 0.0:
                 phase = params[traj, frequency_at[j]] * t + params[traj, phase_at[j]]
-                value += amplitude * ti.sin(phase)
+                value += amplitude * trig.sin(phase)
         return value
 
     return disturbance

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 import taichi as ti
 
+from fomc.engine import trig
 from fomc.errors import FomcInputError
 from fomc.model.params import Block
 
@@ -73,7 +74,7 @@ def series_function(n: int, start: int) -> Callable:
     def x_star(t, traj, params: ti.template()):
         w0 = params[traj, w0_at]
         harmonics = ti.i32(params[traj, harmonics_at])
-        c1, s1 = ti.cos(w0 * t), ti.sin(w0 * t)
+        s1, c1 = trig.sincos(w0 * t)
         ck, sk = 1.0, 0.0
         value = vector_x(0.0)
         for i in ti.static(range(n)):

@@ -12,6 +12,7 @@ import math
 
 import taichi as ti
 
+from fomc.engine import trig
 from fomc.model.disturbance import Disturbance
 from fomc.model.plants.base import Plant, PlantDefaults, Scenario
 
@@ -24,7 +25,7 @@ def known(t, x, c):
 @ti.func
 def regressor(t, x, c):
     x1, x2 = x[0], x[1]
-    return ti.Vector([-x1, -x1 * x1 * x1, -x2, ti.cos(c[0] * t)], dt=ti.f64)
+    return ti.Vector([-x1, -x1 * x1 * x1, -x2, trig.cos(c[0] * t)], dt=ti.f64)
 
 
 @ti.func

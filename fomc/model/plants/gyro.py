@@ -17,6 +17,7 @@ import math
 
 import taichi as ti
 
+from fomc.engine import trig
 from fomc.engine.status import Status
 from fomc.model.disturbance import Disturbance
 from fomc.model.plants.base import Plant, PlantDefaults, Scenario
@@ -26,7 +27,7 @@ _SINGULAR = int(Status.SINGULAR)
 
 @ti.func
 def known(t, x, c):
-    return c[0] * ti.sin(c[1] * t) * ti.sin(x[0])
+    return c[0] * trig.sin(c[1] * t) * ti.sin(x[0])
 
 
 @ti.func

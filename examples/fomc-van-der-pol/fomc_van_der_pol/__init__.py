@@ -12,13 +12,14 @@ import math
 
 import taichi as ti
 
+from fomc.engine import trig
 from fomc.model.disturbance import Disturbance
 from fomc.model.plants.base import Plant, PlantDefaults, Scenario
 
 
 @ti.func
 def known(t, x, c):
-    return c[0] * ti.cos(c[1] * t)  # A cos(w t): the known forcing
+    return c[0] * trig.cos(c[1] * t)  # A cos(w t): the known forcing (trig: base.py, 2.)
 
 
 @ti.func

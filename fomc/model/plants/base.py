@@ -11,7 +11,10 @@ engine, the harmonic-balance orbit search, the gain rule of the linear controlle
    amplitude and frequency: plant and controllers both read them).
 2. ``known(t, x, c) -> f64``: f(t, x); ``regressor(t, x, c) -> ti.Vector(m)``: F(t, x);
    ``gain(t, x, c) -> f64``: g(t, x), nonzero. ``x`` is a ``ti.Vector(n)``, ``c`` a
-   ``ti.Vector(len(constants))``, ``t`` the time [s].
+   ``ti.Vector(len(constants))``, ``t`` the time [s]. A sine or cosine of time (a forcing) is
+   best written with :mod:`fomc.engine.trig` (``trig.cos(c[0] * t)``): plain arithmetic, which
+   the compiler computes once for all the evaluations of a step that share it, where it must
+   call libm's ``ti.cos`` again each time.
 3. ``period``: the UPO period T [s]; ``alpha``: the default order; ``initial_state``: x(0).
 4. ``forcing_constant``: the name of the constant that is the forcing's angular frequency (the
    orbit search uses the forcing period's symmetry). Optionally ``admissible(x) -> i32``: 0

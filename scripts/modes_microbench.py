@@ -1,5 +1,6 @@
-"""The compressed memory's mode recursion alone, as fomc runs it and with the modes in the task's
-own registers: how much the second layout would give, and what it costs to compile.
+"""The compressed memory's mode recursion alone, with the modes in an array (fomc's layout until
+December 2026) and in the task's own registers (fomc's now): what the second gives, and what it
+costs to compile.
 
     python scripts/modes_microbench.py [--modes K] [--states S] [--steps N]
 
@@ -10,8 +11,8 @@ Both kernels march B = 16 trajectories on one thread; each step updates K modes 
 with ``leaving`` a stand-in for the value leaving the exact window (fed back from P + C, so that
 nothing can be hoisted out of the time loop):
 
-* ``fomc (array)``: the modes in a float64 array, loops over k at run time and over i unrolled,
-  which is what fomc.engine.memory.compressed does;
+* ``array``: the modes in a float64 array, loops over k at run time and over i unrolled, which
+  is what fomc.engine.memory.compressed did;
 * ``registers``: the modes a local K x S matrix of the task (handed to the update, a ``ti.func``,
   as a template argument), both loops unrolled at compile time (K a compile-time constant);
 * the same, the step under an ``if code == 0`` as in the engine's march;
@@ -21,8 +22,10 @@ nothing can be hoisted out of the time loop):
 
 It prints each kernel's compile time (first launch), its rate in steps per core-second (best of
 three, process CPU time) and how far the two results differ (LLVM reassociates the sums of the
-second under fast-math). README, "Where the time goes", quotes it; the engine itself keeps the
-first layout (same section: why).
+second under fast-math). README, "Where the time goes", quotes it. The engine now keeps the
+modes in registers and, unlike the last two kernels here, stores nothing of them: the two parts
+stay in the task's storage too, and the memory's update is the last thing in a step (code
+between it and the next step's sums slowed the study kernel).
 """
 
 import argparse
@@ -163,7 +166,7 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
             if task % TASK_GRAIN == 0:
                 march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, False)
 
-    return {"fomc (array)": in_array, "registers": in_registers,
+    return {"array (fomc before)": in_array, "registers": in_registers,
             "registers, under the march's if": as_the_engine_calls,
             "registers, its sums stored in an array": storing_this_steps_sums,
             "registers, the previous step's sums stored": storing_last_steps_sums}  # fmt: skip

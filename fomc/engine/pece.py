@@ -68,6 +68,7 @@ def _build_kernel(
     has_observer = observer is not None
     observe = observer.observe if has_observer else None
     convolve, record = memory.functions(n_state)
+    local_storage = memory.local_storage(n_state)
     array1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
     array2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
     array3 = ti.types.ndarray(dtype=ti.f64, ndim=3)
@@ -183,10 +184,10 @@ def _build_kernel(
         for task in range(initial_state.shape[0] * grain):
             if task % grain == 0:
                 traj = task // grain
+                local = local_storage()  # the memory's own, for this trajectory's march
                 row = vector_row(0.0)
-                for start in ti.static(range(0, problem.n_params, ROW_CHUNK)):
-                    for j in ti.static(range(start, min(start + ROW_CHUNK, problem.n_params))):
-                        row[j] = params_array[traj, j]
+                for j in ti.static(range(problem.n_params)):
+                    row[j] = params_array[traj, j]
                 if ti.static(n_tab_problem + n_tab_observer > 0):
                     fill_tables(
                         past, traj, _LocalRow(row, params_array, traj), observer_settings, dt
@@ -221,7 +222,7 @@ def _build_kernel(
                         )
                     f_plain_0 = rhs(0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past)
                     f_0 = f_plain_0
-                record(memory_state, memory_coefficients, traj, 0, f_0)
+                record(memory_state, local, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
                 if ti.static(has_observer):
                     observe(
@@ -241,7 +242,7 @@ def _build_kernel(
                         step = n + 1
                         t = step * dt
                         predictor_sum, corrector_sum = convolve(
-                            memory_state, memory_coefficients, traj, n
+                            memory_state, local, memory_coefficients, traj, n
                         )
                         y_explicit = y_0 + corrector_factor * corrector_sum
                         y_new = y_0 + predictor_factor * predictor_sum
@@ -262,7 +263,6 @@ def _build_kernel(
                             f_new = accept(
                                 past, traj, step, y, t, _LocalRow(row, params_array, traj)
                             )
-                            record(memory_state, memory_coefficients, traj, step, f_new)
                             if ti.static(has_observer):
                                 observe(
                                     t,
@@ -284,6 +284,10 @@ def _build_kernel(
                                     y,
                                     step % window,
                                 )
+                            # last in the step: with the memory's modes in registers, code
+                            # between their update and the next step's sums (the observer's)
+                            # made the study kernel slower than with them in an array
+                            record(memory_state, local, memory_coefficients, traj, step, f_new)
                             completed = step
                 for i in ti.static(range(n_state)):
                     final_state[traj, i] = y[i]
@@ -291,11 +295,6 @@ def _build_kernel(
                 steps_completed[traj] = completed
 
     return march
-
-
-#: The row is copied in unrolled runs of this many columns: Taichi warns about an unrolled loop
-#: of more than 32 (a compile-time concern that does not apply to a straight copy).
-ROW_CHUNK = 32
 
 
 class _LocalRow:
@@ -478,7 +477,8 @@ def solve(
         threads=info.threads,
         counters={
             "history_window": window,
-            "memory_bytes": int(memory_state.nbytes),
+            # the strategy's arrays and what each trajectory keeps in its own task
+            "memory_bytes": batch * strategy.bytes_per_trajectory(n_steps, problem.n_state),
             # the first launch of a kernel in a process compiles it (or loads Taichi's disk cache)
             "wall_includes_compile": first_call,
         },

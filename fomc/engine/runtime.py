@@ -16,6 +16,11 @@ Settings (fixed, so that results are reproducible bit for bit on a given machine
   after them anyway, do the same work, and the kernel's rate stays within the machine's noise
   (the same section times it under both settings). Results move in the last digits, as with any
   change of the generated code (README, "What the speed changes moved").
+* ``opt_level = 0``: turns off Taichi's whole-kernel common-subexpression pass as well, whose cost
+  grows faster than the kernel: with the compressed memory's modes unrolled (K' x n_state updates
+  in one block) it took 10 of a kernel's 13.5 s of compile (Taichi's scoped profiler,
+  ``ti.profiler.print_scoped_profiler_info``); LLVM eliminates common subexpressions itself
+  afterwards. ``fomc bench`` section 7 times both settings and the rate under each.
 """
 
 from __future__ import annotations
@@ -87,6 +92,8 @@ def ensure_runtime(arch: str | None = None, threads: int | None = None) -> Runti
         cpu_max_num_threads=threads,
         offline_cache=True,
         cfg_optimization=False,  # compile time (module docstring)
+        opt_level=0,  # compile time (module docstring)
+        unrolling_limit=0,  # fomc unrolls on purpose (the compressed memory's modes): no warning
         enable_fallback=False,
         log_level="warn",
     )

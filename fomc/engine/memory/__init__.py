@@ -16,9 +16,15 @@ A strategy provides (see :class:`MemoryStrategy`):
    ``(batch, n_state, N + 1)``) and a float64 array of shape ``(K,)`` (shared coefficients), in
    layouts of the strategy's choosing;
 2. ``functions(n_state)`` -> ``(convolve, record)``, two ``@ti.func`` for that state size:
-   ``convolve(state, coefficients, traj, n) -> (P, C)`` (two ``ti.Vector`` of n_state) and
-   ``record(state, coefficients, traj, n, f)`` storing the vector ``f_n``; the engine calls
-   ``record`` for n = 0, 1, ... in order, after the step to ``t_n`` is accepted;
+   ``convolve(state, local, coefficients, traj, n) -> (P, C)`` (two ``ti.Vector`` of n_state)
+   and ``record(state, local, coefficients, traj, n, f)`` storing the vector ``f_n``; the engine
+   calls ``record`` for n = 0, 1, ... in order, after the step to ``t_n`` is accepted. ``local``
+   is the trajectory's own storage inside its task (``local_storage(n_state)``, a ``@ti.func``
+   the engine calls once per trajectory, before its first step; by default one unused number):
+   values kept there stay in registers and the task's stack for the whole march, where the
+   compiler can vectorise and schedule their arithmetic, which it cannot do for values it must
+   load from and store to the arrays (it cannot tell the arrays apart, so each store makes it
+   load the arrays' addresses again);
 3. ``describe()`` -> a dict for the run's manifest, and ``kernel_key()`` -> a string that names
    the compiled functions (strategies whose functions depend on what ``prepare`` chose, such as
    the compressed memory's L and K, say so here).
@@ -38,8 +44,14 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import taichi as ti
 
 from fomc.errors import FomcInputError
+
+
+@ti.func
+def _no_local_storage():
+    return ti.Vector([0.0], dt=ti.f64)
 
 
 class MemoryStrategy(ABC):
@@ -59,6 +71,10 @@ class MemoryStrategy(ABC):
     @abstractmethod
     def functions(self, n_state: int) -> tuple[Callable, Callable]:
         """``(convolve, record)`` as Taichi functions for states of ``n_state`` components."""
+
+    def local_storage(self, n_state: int) -> Callable:
+        """A ``@ti.func`` returning a trajectory's local storage (item 2 above): none needed."""
+        return _no_local_storage
 
     def bytes_per_trajectory(self, n_steps: int, n_state: int) -> int:
         """Storage one trajectory needs (for memory planning and reports)."""

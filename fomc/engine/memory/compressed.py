@@ -15,16 +15,23 @@ m = n - j of a value f_j:
 Per trajectory and state component: 2 L + K + 3 numbers (O(K) memory, no far history) and about
 2 L + 3 K multiply-adds per step, independent of n.
 
-Storage: one flat float64 array, ``2 L + K + 3`` rows of n_state numbers per trajectory (the
-components of one row adjacent, which is what lets the loops over L and K run over all components at
-once with one load of each weight): the ring, written twice (rows q and q + L,
-q = L - 1 - n mod L) so that the last L values are always one ascending run starting at row q;
-then the K modes; then f_0 and the predictor and corrector parts of the modes (updated in
-``record``, read by ``convolve``). Flat, because indexing a 1-D array costs the least address
-arithmetic inside these short loops (``fomc bench`` reports the resulting rate).
+Where they live: the ring and f_0 in one flat float64 array, ``2 L + 1`` rows of n_state
+numbers per trajectory (the components of one row adjacent, which lets
+the loop over L run over all components at once with one load of each weight): the ring, written
+twice (rows q and q + L, q = L - 1 - n mod L) so that the last L values are always one ascending
+run starting at row q; then f_0. The K modes and the predictor and corrector
+parts (updated in ``record``, read by ``convolve``) are the trajectory's own storage in its task
+(``local_storage``: a K + 2 by n_state matrix of the kernel, K a compile-time constant, rounded
+up to a multiple of :data:`MODE_BLOCK` with modes that contribute exact zeros, so that a few
+kernels serve every K). With K known when the kernel is compiled, each mode's update is
+straight-line code on values the compiler keeps in registers and vectorises; in the array, every
+store made LLVM load every array's address again (Taichi tells it nothing about aliasing) and
+the recursion stayed scalar (``scripts/modes_microbench.py`` times both layouts side by side;
+README, "Where the time goes").
 
-Coefficients (float64, shared): ``[L, K, b_0..b_{L-1}, c_0..c_{L-1}, e^(-s_k), B_k e^(-s_k L),
-C_k e^(-s_k L), b_0..b_N, s_0..s_N]``.
+Coefficients (float64, shared): ``[L, K', b_0..b_{L-1}, c_0..c_{L-1}, e^(-s_k), B_k e^(-s_k L),
+C_k e^(-s_k L), b_0..b_N, s_0..s_N]``, K' the compiled modes (the padding's decay and amplitudes
+0).
 """
 
 from collections.abc import Callable
@@ -42,21 +49,34 @@ from fomc.errors import FomcInputError
 HEADER = 2  # L and K, stored as floats (exact small integers)
 
 
+#: The compiled number of modes is K rounded up to a multiple of this (a kernel per K' only).
+MODE_BLOCK = 4
+
+
+def compiled_modes(modes: int) -> int:
+    """K' = K rounded up to a multiple of :data:`MODE_BLOCK`: the modes a kernel is compiled for."""
+    return -(-modes // MODE_BLOCK) * MODE_BLOCK
+
+
 @cache
-def _functions(n_state: int) -> tuple[Callable, Callable]:
+def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
     vector = ti.types.vector(n_state, ti.f64)
+    rows = modes + 2  # the modes, then the predictor and corrector parts
+
+    @ti.func
+    def local_storage():
+        return ti.Matrix.zero(ti.f64, rows, n_state)
 
     @ti.func
     def sizes(coefficients: ti.template()):
         exact = ti.i32(coefficients[0])
-        modes = ti.i32(coefficients[1])
-        return exact, modes, (2 * exact + modes + 3) * n_state
+        return exact, (2 * exact + 1) * n_state
 
     @ti.func
-    def record(state: ti.template(), coefficients: ti.template(), traj, n, f):
-        exact, modes, width = sizes(coefficients)
+    def record(state: ti.template(), local: ti.template(), coefficients: ti.template(), traj, n, f):
+        exact, width = sizes(coefficients)
         base = traj * width
-        extra = base + (2 * exact + modes) * n_state  # f_0, predictor part, corrector part
+        extra = base + 2 * exact * n_state  # f_0
         if n == 0:
             for i in ti.static(range(n_state)):
                 state[extra + i] = f[i]
@@ -69,27 +89,26 @@ def _functions(n_state: int) -> tuple[Callable, Callable]:
             predictor_part = vector(0.0)
             corrector_part = vector(0.0)
             decay_at = HEADER + 2 * exact
-            for k in range(modes):
+            for k in ti.static(range(modes)):
                 decay = coefficients[decay_at + k]
                 to_predictor = coefficients[decay_at + modes + k]
                 to_corrector = coefficients[decay_at + 2 * modes + k]
-                at = base + (2 * exact + k) * n_state
                 for i in ti.static(range(n_state)):
-                    mode = decay * state[at + i] + leaving[i]
-                    state[at + i] = mode
+                    mode = decay * local[k, i] + leaving[i]
+                    local[k, i] = mode
                     predictor_part[i] += to_predictor * mode
                     corrector_part[i] += to_corrector * mode
             for i in ti.static(range(n_state)):
-                state[extra + n_state + i] = predictor_part[i]
-                state[extra + 2 * n_state + i] = corrector_part[i]
+                local[modes, i] = predictor_part[i]
+                local[modes + 1, i] = corrector_part[i]
                 state[ring + i] = f[i]
                 state[ring + exact * n_state + i] = f[i]
 
     @ti.func
-    def convolve(state: ti.template(), coefficients: ti.template(), traj, n):
-        exact, modes, width = sizes(coefficients)
+    def convolve(state: ti.template(), local: ti.template(), coefficients: ti.template(), traj, n):
+        exact, width = sizes(coefficients)
         base = traj * width
-        extra = base + (2 * exact + modes) * n_state
+        extra = base + 2 * exact * n_state
         start = base + (exact - 1 - n % exact) * n_state
         tables_at = HEADER + 2 * exact + 3 * modes
         horizon = (coefficients.shape[0] - tables_at) // 2
@@ -99,8 +118,8 @@ def _functions(n_state: int) -> tuple[Callable, Callable]:
         corrector_sum = vector(0.0)
         for i in ti.static(range(n_state)):
             f_0 = state[extra + i]
-            predictor_sum[i] = state[extra + n_state + i] + b_n * f_0
-            corrector_sum[i] = state[extra + 2 * n_state + i] + s_n * f_0
+            predictor_sum[i] = local[modes, i] + b_n * f_0
+            corrector_sum[i] = local[modes + 1, i] + s_n * f_0
         for m in range(exact):
             b_m = coefficients[HEADER + m]
             c_m = coefficients[HEADER + exact + m]
@@ -111,21 +130,25 @@ def _functions(n_state: int) -> tuple[Callable, Callable]:
                 corrector_sum[i] += c_m * f
         return predictor_sum, corrector_sum
 
-    return convolve, record
+    return convolve, record, local_storage
 
 
 def compressed_coefficients(kernel: SoeKernel) -> np.ndarray:
     """The shared coefficient array (layout in the module docstring) for ``kernel``."""
     exact, count = kernel.exact_steps, kernel.n_steps + 1
     shift = np.exp(-kernel.rates * exact)
+    padding = np.zeros(compiled_modes(kernel.modes) - kernel.modes)
     return np.concatenate(
         [
-            [float(exact), float(kernel.modes)],
+            [float(exact), float(kernel.modes + padding.size)],
             predictor_weights(kernel.alpha, max(exact, count))[:exact],
             corrector_weights(kernel.alpha, max(exact, count))[:exact],
             np.exp(-kernel.rates),
+            padding,
             kernel.predictor_amplitudes() * shift,
+            padding,
             kernel.corrector_amplitudes() * shift,
+            padding,
             predictor_weights(kernel.alpha, count),
             corrector_start_weights(kernel.alpha, count),
         ]
@@ -151,7 +174,15 @@ class CompressedMemory(MemoryStrategy):
     state_ndim = 1
 
     def functions(self, n_state: int) -> tuple[Callable, Callable]:
-        return _functions(n_state)
+        convolve, record, _ = _functions(n_state, compiled_modes(self._prepared().modes))
+        return convolve, record
+
+    def local_storage(self, n_state: int) -> Callable:
+        return _functions(n_state, compiled_modes(self._prepared().modes))[2]
+
+    def kernel_key(self) -> str:
+        # K' is a compile-time constant of the code (the modes live in the task's registers)
+        return f"compressed-K{compiled_modes(self._prepared().modes)}"
 
     def _prepared(self) -> SoeKernel:
         if self.kernel is None:
@@ -162,7 +193,7 @@ class CompressedMemory(MemoryStrategy):
         self, alpha: float, n_steps: int, batch: int, n_state: int
     ) -> tuple[np.ndarray, np.ndarray]:
         self.kernel = compress_kernel(alpha, n_steps, self.tolerance)
-        width = 2 * self.kernel.exact_steps + self.kernel.modes + 3
+        width = 2 * self.kernel.exact_steps + 1  # the ring and f_0 (the modes: the task's own)
         return np.zeros(batch * width * n_state), compressed_coefficients(self.kernel)
 
     def bytes_per_trajectory(self, n_steps: int, n_state: int) -> int:

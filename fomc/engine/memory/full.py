@@ -26,7 +26,7 @@ def _functions(n_state: int, time_major: bool) -> tuple[Callable, Callable]:
         return value
 
     @ti.func
-    def convolve(state: ti.template(), coefficients: ti.template(), traj, n):
+    def convolve(state: ti.template(), local: ti.template(), coefficients: ti.template(), traj, n):
         # position P - j holds f_j (time reversed), so that the history and the weights are both
         # read forwards in k = n - j and LLVM vectorises the loop over k.
         last = state.shape[time_axis] - 1
@@ -50,7 +50,7 @@ def _functions(n_state: int, time_major: bool) -> tuple[Callable, Callable]:
         return predictor_sum, corrector_sum
 
     @ti.func
-    def record(state: ti.template(), coefficients: ti.template(), traj, n, f):
+    def record(state: ti.template(), local: ti.template(), coefficients: ti.template(), traj, n, f):
         position = state.shape[time_axis] - 1 - n
         for i in ti.static(range(n_state)):
             if ti.static(time_major):

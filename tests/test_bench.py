@@ -77,7 +77,7 @@ def test_compile_times_are_first_launches_on_an_empty_cache_of_their_own(tmp_pat
 
 def test_the_previous_taichi_setting_is_timed_and_fomcs_own_comes_back(tmp_path, monkeypatch):
     """Section 7's previous design: the launches run under the Taichi setting it names, and the
-    runtime is back on fomc's own settings afterwards (its CFG passes off)."""
+    runtime is back on fomc's own settings afterwards (opt_level 0, CFG passes off)."""
     import taichi as ti
 
     from fomc.apps.bench import PREVIOUS_TAICHI, _compile_seconds
@@ -89,12 +89,13 @@ def test_the_previous_taichi_setting_is_timed_and_fomcs_own_comes_back(tmp_path,
     settings = []
 
     def launch():
-        settings.append(ti.lang.impl.current_cfg().cfg_optimization)
+        config = ti.lang.impl.current_cfg()
+        settings.append((config.opt_level, config.cfg_optimization))
         solve(problem, [1.0, 0.5], [1.0], alpha=0.9, dt=0.1, t_end=1.0)
 
-    assert PREVIOUS_TAICHI == {"cfg_optimization": True}
+    assert PREVIOUS_TAICHI == {"opt_level": 1}
     seconds = _compile_seconds({"first": launch}, **PREVIOUS_TAICHI)
-    assert seconds["first"] > 0 and settings == [True]
-    assert ti.lang.impl.current_cfg().cfg_optimization is False
+    assert seconds["first"] > 0 and settings == [(1, False)]
+    assert ti.lang.impl.current_cfg().opt_level == 0
     _compile_seconds({"again": launch})
-    assert settings == [True, False]
+    assert settings == [(1, False), (0, False)]

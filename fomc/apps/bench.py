@@ -28,7 +28,9 @@ Sections:
 6. the targets of the speed issue and of the fast-memory issue, each marked met or not (full run
    only);
 7. the compile time of every kernel timed above: its first launch after Taichi starts again on
-   an empty disk cache of the bench's own (full run only).
+   an empty disk cache of the bench's own, with fomc's Taichi settings and with the previous
+   ones (:data:`PREVIOUS_TAICHI`), and the adaptive study kernel's rate under each (full run
+   only).
 """
 
 import contextlib
@@ -40,6 +42,7 @@ import shutil
 import tempfile
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TextIO
 
@@ -112,12 +115,23 @@ def _setup(arch: str) -> _Setup:
 
 
 def _rate(setup: _Setup, batch: int, n_steps: int, memory, repeats: int = 1):
-    """(trajectory-steps per second, seconds, solution) of the best of ``repeats`` runs."""
+    """(trajectory-steps per second, seconds, solution) of the best of ``repeats`` runs, after
+    two untimed runs of 2 trajectories (:func:`_ready`)."""
+    _ready(lambda: setup.run(2, n_steps, memory))
     best, solution = math.inf, None
     for _ in range(repeats):
         solution = setup.run(batch, n_steps, memory)
         best = min(best, solution.wall_seconds)
     return batch * n_steps / best, best, solution
+
+
+def _ready(launch: Callable) -> None:
+    """Launch twice, untimed: the compressed memory's kernel depends on its number of modes,
+    which depends on N and the tolerance, so a size not launched before compiles a kernel of its
+    own, and the first launch after a compile loads every kernel again (the restart that keeps
+    the compiled ones on disk: fomc.engine.runtime.keep_compiled_kernels)."""
+    launch()
+    launch()
 
 
 def _exponent(sizes, seconds_per_trajectory) -> float:
@@ -195,6 +209,8 @@ def study_rates(study: _Study, batch: int, n_steps: int, memory, repeats: int = 
     out = {}
     for controller in study.setup.loop.controllers:
         best = {False: math.inf, True: math.inf}
+        for previous in (False, True):
+            _ready(lambda c=controller, p=previous: study.run(c, 2, n_steps, memory, p))
         for _ in range(repeats):
             for previous in (False, True):
                 solution = study.run(controller, batch, n_steps, memory, previous)
@@ -272,8 +288,9 @@ class _Report:
         return f"{flops:>10.0f} {gflops:>8.2f} {share:>7.1f}%"
 
 
-#: The Taichi setting the previous design compiled with (fomc.engine.runtime: its CFG passes).
-PREVIOUS_TAICHI = {"cfg_optimization": True}
+#: The Taichi settings the previous design compiled with (fomc.engine.runtime): Taichi's
+#: whole-kernel CSE on (opt_level 1; its CFG passes stay off, as since 3c4b8b2).
+PREVIOUS_TAICHI = {"opt_level": 1}
 
 
 CACHE_VARIABLE = "TI_OFFLINE_CACHE_FILE_PATH"  # Taichi reads it on every start
@@ -356,12 +373,13 @@ def run_benchmark(
         disturbance=setup.disturbance, dt=setup.dt, context=None,
     )  # fmt: skip
     initial = loop.initial_state(setup.settings, setup.initial_states(1)[0])
+    # the compressed kernels at the study's N: the kernel of section 5 (its modes are N's)
     launches = {
         "adaptive loop, full memory": lambda: setup.run(2, 50, "full"),
-        "adaptive loop, compressed memory": lambda: setup.run(2, 50, compressed),
+        "adaptive loop, compressed memory": lambda: setup.run(2, n_study, compressed),
         "adaptive loop, full memory, time-major": lambda: setup.run(2, 50, time_major_memory),
         **{
-            f"study kernel, {c.name}": (lambda c=c: study.run(c, 2, 50, compressed))
+            f"study kernel, {c.name}": (lambda c=c: study.run(c, 2, n_study, compressed))
             for c in setup.loop.controllers
         },
         "NumPy implementation's right side": lambda: solve_reference(
@@ -516,7 +534,7 @@ def run_benchmark(
         results["compile_seconds"] = _compile_seconds(launches)
         results["compile_seconds_previous"] = _compile_seconds(launches, **PREVIOUS_TAICHI)
         write("7. compile time per kernel (its first launch on an empty disk cache), seconds; "
-              "previous design: with Taichi's own CFG passes (cfg_optimization = True)")
+              "previous design: Taichi's whole-kernel CSE on (opt_level = 1)")
         write(f"  {'kernel':<42} {'seconds':>7} {'previous':>8} {'ratio':>6}")
         for name, seconds in results["compile_seconds"].items():
             previous = results["compile_seconds_previous"][name]
@@ -537,14 +555,14 @@ def _rate_by_setting(study: _Study, batch: int, n_steps: int, memory) -> dict:
     from fomc.engine.runtime import flush_kernel_cache
 
     controller = study.setup.loop.controllers[0]
-    settings = {"fomc's (CFG passes off)": {}, "previous (CFG passes on)": PREVIOUS_TAICHI}
+    settings = {"fomc's (opt_level 0)": {}, "previous (opt_level 1)": PREVIOUS_TAICHI}
     best = dict.fromkeys(settings, math.inf)
     with _own_caches(len(settings)) as paths:  # a cache for each: none loads the other's code
         for _ in range(2):
             for (name, options), path in zip(settings.items(), paths, strict=True):
                 os.environ[CACHE_VARIABLE] = path
                 flush_kernel_cache(**options)
-                study.run(controller, 2, 50, memory)
+                _ready(lambda: study.run(controller, 2, n_steps, memory))
                 solution = study.run(controller, batch, n_steps, memory)
                 best[name] = min(best[name], solution.wall_seconds)
     return {name: batch * n_steps / seconds for name, seconds in best.items()}

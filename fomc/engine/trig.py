@@ -4,8 +4,9 @@ Taichi lowers ``ti.sin`` and ``ti.cos`` to calls of the C library's ``sin``/``co
 must treat as writing memory (errno): it cannot merge two calls with the same argument, cannot
 vectorise around them, and every live value is spilled across each call. A closed loop asks for
 the same ``cos(w t)`` several times per evaluation (the plant's regressor, the control law's copy
-of it, the delayed term) and the step's evaluations at one time ask again: about a fifth of the
-study kernel's time was in those calls (README, "Where the time goes"). These functions are
+of it, the delayed term) and the step's evaluations at one time ask again (``perf`` over
+``python scripts/profile_loop.py`` shows libm among the kernel's hottest code; README, "Where the
+time goes"). These functions are
 arithmetic only, so identical calls become one and the rest inline. fomc's plants, its
 disturbance tones and the reference orbit's series use them for their arguments in time (the ones
 that repeat within a step); a state-dependent ``ti.sin(x1)`` gains little (its argument differs

@@ -18,9 +18,10 @@ Settings (fixed, so that results are reproducible bit for bit on a given machine
   change of the generated code (README, "What the speed changes moved").
 * ``opt_level = 0``: turns off Taichi's whole-kernel common-subexpression pass as well, whose cost
   grows faster than the kernel: with the compressed memory's modes unrolled (K' x n_state updates
-  in one block) it took 10 of a kernel's 13.5 s of compile (Taichi's scoped profiler,
-  ``ti.profiler.print_scoped_profiler_info``); LLVM eliminates common subexpressions itself
-  afterwards. ``fomc bench`` section 7 times both settings and the rate under each.
+  in one block) it took 9.3 of the bare compressed loop's 12.4 s of compile, against 4.7 s for the
+  whole compile without it (``python scripts/compile_profile.py --opt-level 1`` and without the
+  option: Taichi's scoped profiler); LLVM eliminates common subexpressions itself afterwards.
+  ``fomc bench`` section 7 times both settings and the rate under each.
 """
 
 from __future__ import annotations

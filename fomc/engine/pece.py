@@ -20,7 +20,7 @@ loop runs over B, one GPU thread per trajectory.
 A trajectory's parameter row is copied into the task's own storage before its march
 (:class:`_LocalRow`), and the corrector passes run as a loop whose body the compiler knows runs at
 least once: then a value of the row and of t that a step's evaluations share, such as the
-forcing's cos(w t) from :mod:`fomc.engine.trig`, is computed once per step, where the row read
+forcing's cos(w t) from :mod:`fomc.engine.trig`, can be computed once per step, where the row read
 from its array is read again after every store (Taichi tells LLVM nothing about which arrays
 alias) and the corrector's evaluations inside a loop that may run zero times cannot serve the
 accepted state's (README, "Where the time goes").

@@ -114,16 +114,11 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
             out[traj, i] = total[i]
 
     @ti.kernel
-    def in_registers(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
+    def in_registers(storage: array1, coefficients: array1, out: array2, steps: ti.i32,
+                     under_if: ti.template()):  # fmt: skip
         for task in range(out.shape[0] * TASK_GRAIN):
             if task % TASK_GRAIN == 0:
-                march_registers(coefficients, out, steps, task // TASK_GRAIN, False)
-
-    @ti.kernel
-    def as_the_engine_calls(storage: array1, coefficients: array1, out: array2, steps: ti.i32):
-        for task in range(out.shape[0] * TASK_GRAIN):
-            if task % TASK_GRAIN == 0:
-                march_registers(coefficients, out, steps, task // TASK_GRAIN, True)
+                march_registers(coefficients, out, steps, task // TASK_GRAIN, under_if)
 
     @ti.func
     def march_storing(storage: ti.template(), coefficients: ti.template(), out: ti.template(),
@@ -153,23 +148,21 @@ def kernels(states: int, modes: int, libm_calls: int = 0):
             out[traj, i] = total[i]
 
     @ti.kernel
-    def storing_this_steps_sums(storage: array1, coefficients: array1, out: array2,
-                                steps: ti.i32):  # fmt: skip
+    def storing(storage: array1, coefficients: array1, out: array2, steps: ti.i32,
+                sums_now: ti.template()):  # fmt: skip
         for task in range(out.shape[0] * TASK_GRAIN):
             if task % TASK_GRAIN == 0:
-                march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, True)
+                march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, sums_now)
 
-    @ti.kernel
-    def storing_last_steps_sums(storage: array1, coefficients: array1, out: array2,
-                                steps: ti.i32):  # fmt: skip
-        for task in range(out.shape[0] * TASK_GRAIN):
-            if task % TASK_GRAIN == 0:
-                march_storing(storage, coefficients, out, steps, task // TASK_GRAIN, False)
+    def variant(kernel, flag):  # one compiled kernel per flag, called like in_array
+        return lambda storage, coefficients, out, steps: kernel(
+            storage, coefficients, out, steps, flag
+        )
 
-    return {"array (fomc before)": in_array, "registers": in_registers,
-            "registers, under the march's if": as_the_engine_calls,
-            "registers, its sums stored in an array": storing_this_steps_sums,
-            "registers, the previous step's sums stored": storing_last_steps_sums}  # fmt: skip
+    return {"array (fomc before)": in_array, "registers": variant(in_registers, False),
+            "registers, under the march's if": variant(in_registers, True),
+            "registers, its sums stored in an array": variant(storing, True),
+            "registers, the previous step's sums stored": variant(storing, False)}  # fmt: skip
 
 
 def main() -> None:
@@ -180,8 +173,10 @@ def main() -> None:
     parser.add_argument("--libm-calls", type=int, default=0,
                         help="libm cos calls per step between the mode updates (default 0)")
     args = parser.parse_args()
+    # fomc's Taichi settings (fomc.engine.runtime), on one thread
     ti.init(arch=ti.cpu, default_fp=ti.f64, fast_math=True, cpu_max_num_threads=1,
-            offline_cache=False, cfg_optimization=False, log_level="warn")  # fmt: skip
+            offline_cache=False, cfg_optimization=False, opt_level=0, unrolling_limit=0,
+            log_level="warn")  # fmt: skip
     rates = np.geomspace(1e-4, 3.0, args.modes)
     rng = np.random.default_rng(0)
     coefficients = np.concatenate([np.exp(-rates), rng.random(args.modes) * 1e-2,

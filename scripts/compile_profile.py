@@ -49,7 +49,7 @@ def main() -> None:
     for line in plain.splitlines():
         if re.search(r"\b(compile_kernel|compile_to_offloads|lower_ast|full_simplify|"
                      r"whole_kernel_cse|optimize_module)\b", line) and re.search(
-                         r"\d+\.\d+ +s ", line):  # fmt: skip
+                         r"\d+\.\d+ +(s|ms|us) ", line):  # fmt: skip (a fast compile is in ms)
             print(" ", re.sub(r"\s+", " ", line.strip()))
 
 

@@ -17,9 +17,11 @@ A Caputo system (lower terminal 0) has no exactly periodic solution; its solutio
 periodic regime approach this Weyl orbit as t grows (NOTES.md, "Traps").
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from fomc.model.plants.base import Plant, drift, evaluate_plant
 
@@ -88,6 +90,20 @@ class Orbit:
         )
 
 
+def _one_blas_thread(solve):
+    """Run ``solve`` with one BLAS thread: a threaded OpenBLAS splits even a (1, k) @ (k, P)
+    product or a small LU by thread on some CPUs (AMD EPYC, OpenBLAS 0.3: 1 and 2 threads gave
+    orbits apart in the last bits), and an orbit must not depend on where it is computed (a
+    Dask worker has one thread). These products are far too small to gain from threads."""
+
+    @functools.wraps(solve)
+    def one_thread(*args, **kwargs):
+        with threadpool_limits(limits=1, user_api="blas"):
+            return solve(*args, **kwargs)
+
+    return one_thread
+
+
 def _evaluate(orbit: Orbit, t: np.ndarray) -> np.ndarray:
     values = basis(t.reshape(-1), orbit.period, orbit.harmonics) @ orbit.coefficients.T
     return values.reshape(*t.shape, orbit.n)
@@ -145,6 +161,7 @@ def _projection(t: np.ndarray, period: float, harmonics: int) -> np.ndarray:
     return np.linalg.pinv(basis(t, period, harmonics))
 
 
+@_one_blas_thread
 def solve_harmonic_balance(
     plant: Plant,
     x1_start: np.ndarray,
@@ -229,6 +246,7 @@ def series_of(samples: np.ndarray, harmonics: int) -> np.ndarray:
     return out
 
 
+@_one_blas_thread
 def solve_harmonic_balance_batch(
     plant: Plant,
     x1_start: np.ndarray,

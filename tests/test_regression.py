@@ -58,7 +58,10 @@ def test_tolerances_are_those_documented():
             elif key == "control_rms_median" and isinstance(value, float):
                 row[key] = value * (1 + 5e-7)  # within 1e-6 relative: the same
     assert compare(golden, nudged, dt) == []
-    nudged[0]["control_rms_median"] *= 1 + 1e-5
+    marked = golden["rounding_sensitive"]  # a row the probes left strict (linear) next
+    strict = next(i for i, row in enumerate(rows)
+                  if f"{row['cell']} {row['controller']}" not in marked)  # fmt: skip
+    nudged[strict]["control_rms_median"] *= 1 + 1e-5
     assert len(compare(golden, nudged, dt)) == 1
 
 
@@ -89,3 +92,85 @@ def test_the_golden_file_names_its_metrics_as_the_table_does():
             continue
         match = statistic.fullmatch(key)
         assert match and lookup(match[1], TABLE) is not None, key
+
+
+PREVIOUS_MACHINE = HERE / "previous_machine.json"
+
+
+def test_another_cpus_summary_agrees_with_the_golden_file():
+    """The fixed study's summary as the previous development machine computed it (other last
+    bits, hence 4 adaptive metrics 0.03-3.6 % away) agrees, because the golden file marks the
+    metrics that rounding decides; held to 1e-6 it would not."""
+    golden = json.loads(GOLDEN.read_text())
+    other = json.loads(PREVIOUS_MACHINE.read_text())["rows"]
+    assert compare(golden, other, 0.01) == []
+    strict = {**golden, "rounding_sensitive": {}}
+    moved = compare(strict, other, 0.01)
+    assert moved and all(" adaptive " in line for line in moved)
+
+
+def test_only_the_loops_that_do_not_contract_are_held_loosely():
+    """The probes mark the adaptive rows (8 of their 24 trajectories chaotic) and no linear one;
+    a marked metric moved by 10 % passes, by 50 % fails and says why; an unmarked metric of the
+    same row still fails at 1e-4."""
+    golden = json.loads(GOLDEN.read_text())
+    marked = golden["rounding_sensitive"]
+    assert marked and all(key.endswith(" adaptive") for key in marked)
+    assert "steady_state_error_max_q75" in marked["0 adaptive"]
+    rows = [dict(row) for row in golden["rows"]]
+    adaptive = next(row for row in rows if row["cell"] == 0 and row["controller"] == "adaptive")
+    adaptive["steady_state_error_max_q75"] *= 1.1
+    assert compare(golden, rows, 0.01) == []
+    adaptive["steady_state_error_max_q75"] *= 1.5 / 1.1
+    (line,) = compare(golden, rows, 0.01)
+    assert "cell 0 adaptive steady_state_error_max_q75" in line and "decided by rounding" in line
+    adaptive["steady_state_error_max_q75"] /= 1.5
+    unmarked = sorted(set(adaptive) - set(marked["0 adaptive"]) - {"cell", "controller"})
+    number = next(key for key in unmarked if isinstance(adaptive[key], float)
+                  and adaptive[key] != 0.0 and abs(adaptive[key]) != float("inf"))  # fmt: skip
+    adaptive[number] *= 1 + 1e-4
+    assert len(compare(golden, rows, 0.01)) == 1
+
+
+def test_the_probe_marks_what_rests_on_a_moved_trajectory():
+    """rounding_sensitive on two small tables: a value moved beyond 1e-4 relative marks the
+    summary metrics of its column in its row only; a flipped decision marks the counts; moves
+    below 1e-4 mark nothing."""
+    import pandas as pd
+
+    from fomc.report.regress import rounding_sensitive
+
+    base = pd.DataFrame({
+        "cell": [0, 0, 0, 0], "controller": ["a", "a", "b", "b"], "trajectory": [0, 1, 0, 1],
+        "converged": [True, False, True, True], "steady_state_error": [0.5, 0.7, 0.01, 0.02],
+        "steady_state_error_max": [0.6, 0.8, 0.02, 0.03], "control_rms": [1.0, 2.0, 3.0, 4.0],
+    })  # fmt: skip
+    rows = [{"cell": 0, "controller": name, "converged": 1, "success": 0.5,
+             "needed_for_2pct": 9, "steady_state_error_q50": 0.6, "steady_state_error_max_q50": 1.0,
+             "control_rms_median": 1.5} for name in ("a", "b")]  # fmt: skip
+    quiet = base.copy()
+    quiet["steady_state_error"] *= 1 + 1e-6
+    assert rounding_sensitive(base, [quiet], rows) == {}
+    chaotic = base.copy()
+    chaotic.loc[1, "steady_state_error"] = 0.75
+    chaotic.loc[3, "converged"] = False
+    marked = rounding_sensitive(base, [quiet, chaotic], rows)
+    assert set(marked) == {"0 a", "0 b"}
+    assert set(marked["0 a"]) == {"steady_state_error_q50"}
+    assert set(marked["0 b"]) == {"converged", "success", "needed_for_2pct"}
+
+
+def test_a_golden_file_with_a_malformed_rounding_mark_is_refused(tmp_path):
+    import pytest
+
+    from fomc.report.regress import read_golden
+    from fomc.study.store import StoreError
+
+    golden = json.loads(GOLDEN.read_text())
+    for bad in ("all", [1, 2], {"0 adaptive": ["x"]}, {"0 adaptive": {"x": -1.0}},
+                {"0 adaptive": {"x": float("nan")}}, {"0 adaptive": {"x": True}},
+                {"0 adaptive": {"x": "1"}}):  # fmt: skip
+        path = tmp_path / "golden.json"
+        path.write_text(json.dumps({**golden, "rounding_sensitive": bad}))
+        with pytest.raises(StoreError, match="rounding_sensitive"):
+            read_golden(path)

@@ -10,11 +10,21 @@ the tolerances are what they are:
   computation is deterministic for a given machine and build (bitwise, tested), but on a CPU
   with another vector width the history sums round differently in the last digits, and a
   threshold crossing at the edge of the tolerance may then move by a step.
-- errors, control effort and k_hat (quantiles, medians, intervals): within 1e-6 relative: last-
-  digit rounding differences, even amplified by the chaotic transient before switch-on (about
-  e^(0.18 t), 1e2 to 1e3 over 4 T), stay below 1e-10 (and an absolute 1e-12 for values that
-  are zero up to rounding).
+- errors, control effort and k_hat (quantiles, medians, intervals): within 1e-6 relative (and an
+  absolute 1e-12 for values that are zero up to rounding): last-digit rounding differences stay
+  far below that where the closed loop contracts.
 - infinities ("not reached") must match exactly.
+- metrics decided by rounding: where a closed loop does not contract (an adaptive loop that does
+  not converge wanders chaotically), a last-bit difference grows to the size of the metric, and
+  Taichi compiles for the CPU it runs on (its vector width, with fast-math), so another CPU gives
+  other last bits: tests/regression's golden made on the previous development machine was 0.03 %
+  to 3.6 % away in 4 adaptive metrics on an AMD EPYC. ``--update`` therefore runs the study
+  twice more with its memory perturbed at about the rounding's scale (:func:`probe_values`) and
+  names, per row, the metrics that rest on a trajectory column some trajectory of the row moved
+  beyond :data:`TRAJECTORY_MOVE` relative (a decision or a status: any move). Those are held to
+  :data:`SENSITIVE_RELATIVE` relative, or three times their own largest move in the probes if
+  that is more (counts: one more than that), and fomc says so. A study whose loops all contract
+  names none, and every metric keeps the tolerances above.
 
 Anything else moves a metric that a report states, and fails.
 
@@ -41,6 +51,12 @@ EXACT = ("trajectories", "converged", "success", "periodic")
 RELATIVE = 1e-6
 ABSOLUTE = 1e-12  # for values that are 0 up to rounding (an interval's bound at p = 0)
 TIME_STEPS = 2
+#: A trajectory's value that a probe run moved beyond this (relative) is decided by rounding:
+#: on tests/regression's study the chaotic adaptive trajectories moved by 4e-2 to 0.23, every
+#: other value by at most 2.4e-6 (``fomc regress --update`` prints how many it found).
+TRAJECTORY_MOVE = 1e-4
+#: What such a metric is held to (relative), or three times its probe's move if that is larger.
+SENSITIVE_RELATIVE = 0.25
 
 
 def _kind(column: str) -> str:
@@ -59,10 +75,15 @@ def summary_rows(store: Path) -> tuple[list[dict], dict]:
             frame.to_dict("records")], manifest  # fmt: skip
 
 
+def _row_key(row: dict) -> str:
+    return f"{row['cell']} {row['controller']}"
+
+
 def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
     """One line per difference beyond the tolerances (empty: the same)."""
     differences = []
     keyed = {(row["cell"], row["controller"]): row for row in rows}
+    sensitive = golden.get("rounding_sensitive", {})
     for expected in golden["rows"]:
         key = (expected["cell"], expected["controller"])
         where = f"cell {key[0]} {key[1]}"
@@ -70,10 +91,22 @@ def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
             differences.append(f"{where}: missing from this run")
             continue
         got = keyed[key]
+        loose = sensitive.get(_row_key(expected), {})
         for column, value in expected.items():
             if column in ("cell", "controller") or "." in column:
                 continue
             want, have = _number(value), _number(got.get(column))
+            if column in loose and _finite(want) and _finite(have):
+                allowed = max(SENSITIVE_RELATIVE * max(abs(want), abs(have)),
+                              3.0 * loose[column], ABSOLUTE)  # fmt: skip
+                if _kind(column) == "exact":
+                    allowed = max(allowed, 3.0 * loose[column] + 1.0)
+                if abs(want - have) > allowed:
+                    differences.append(
+                        f"{where} {column}: golden {want:.10g}, now {have:.10g} (decided by "
+                        f"rounding: should agree within {allowed:.3g})"
+                    )
+                continue
             if isinstance(want, str) or isinstance(have, str):
                 if want != have:
                     differences.append(f"{where} {column}: golden {want!r}, now {have!r}")
@@ -110,6 +143,95 @@ def compare(golden: dict, rows: list[dict], dt: float) -> list[str]:
     extra = set(keyed) - {(r["cell"], r["controller"]) for r in golden["rows"]}
     differences += [f"cell {c} {name}: new in this run" for c, name in sorted(extra)]
     return differences
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value)
+
+
+#: The probes' memory tolerances, as multiples of the study's (compressed memory; for full
+#: memory, of 1e-12): two perturbations of the weights at about the rounding's scale.
+PROBES = (0.1, 0.3)
+
+
+def probe_values(study) -> list[dict]:
+    """The settings of the probe runs: the study's memory perturbed at about the rounding's scale
+    (a relative weight error between 1e-13 and 1e-10), nothing else."""
+    memory = study.memory if isinstance(study.memory, dict) else {"kind": study.memory}
+    base = float(memory.get("tolerance", 1e-10)) if memory.get("kind") == "compressed" else 1e-12
+    return [{"engine.memory": {"kind": "compressed",
+                               "tolerance": max(base * factor, 1e-13)}}
+            for factor in PROBES]  # fmt: skip
+
+
+#: A summary metric's trajectory column (the longest that prefixes it), and the counts' columns.
+_COUNT_COLUMNS = {"trajectories": None, "converged": "converged", "success": "converged",
+                  "periodic": "periodicity_time"}  # fmt: skip
+
+
+def _source_column(metric: str, columns) -> str | None:
+    for count, column in _COUNT_COLUMNS.items():
+        if metric == count or metric.startswith(count + "_") and column == "converged":
+            return column
+    if metric.startswith("needed_for"):
+        return "converged"
+    if metric.startswith("status_"):
+        return "status"
+    found = [c for c in columns if metric == c or metric.startswith(c + "_")]
+    return max(found, key=len) if found else None
+
+
+def rounding_sensitive(table, probe_tables, rows: list[dict]) -> dict:
+    """``{"cell controller": {metric: move}}``: the summary metrics of ``rows`` that rest on a
+    trajectory column some trajectory of that row's group moved in a probe run beyond
+    :data:`TRAJECTORY_MOVE` (a decision, a status, or a time reached in one run only: any move),
+    with the largest move of the metric itself between the run and its probes (0 where none
+    showed in the summary: the metric is then held to :data:`SENSITIVE_RELATIVE`).
+
+    Per trajectory because a chaotic trajectory moves under nearly any perturbation, while a
+    quantile moves only where one crosses its neighbours: a probe seen only through the summary
+    missed metrics another CPU then moved."""
+    keys = ["cell", "controller", "trajectory"]
+    columns = [c for c in table.columns if c not in keys and "." not in c]
+    moved: dict[tuple, set] = {}
+    for probe in probe_tables:
+        joined = table.merge(probe, on=keys, suffixes=("", "@probe"))
+        for column in columns:
+            here, there = joined[column].to_numpy(), joined[column + "@probe"].to_numpy()
+            if here.dtype.kind == "f":
+                both = np.isfinite(here) & np.isfinite(there)
+                scale = TRAJECTORY_MOVE * np.maximum(np.abs(here), np.abs(there))
+                with np.errstate(invalid="ignore"):
+                    far = np.abs(here - there) > np.maximum(scale, ABSOLUTE)
+                changed = np.where(both, far, np.isfinite(here) != np.isfinite(there))
+            else:
+                changed = here != there
+            for cell, controller in joined.loc[changed, ["cell", "controller"]].itertuples(
+                index=False
+            ):
+                moved.setdefault((int(cell), str(controller)), set()).add(column)
+    found: dict[str, dict[str, float]] = {}
+    for row in rows:
+        flagged = moved.get((row["cell"], row["controller"]), set())
+        for metric in row:
+            if metric in ("cell", "controller") or "." in metric:
+                continue
+            if _source_column(metric, columns) in flagged:
+                found.setdefault(_row_key(row), {})[metric] = 0.0
+    return found
+
+
+def _probe_moves(found: dict, rows: list[dict], probe_rows: list[list[dict]]) -> dict:
+    """``found`` with each metric's largest move between ``rows`` and the probes' rows."""
+    for probe in probe_rows:
+        keyed = {_row_key(row): row for row in probe}
+        for row in rows:
+            for metric in found.get(_row_key(row), {}):
+                want, have = _number(row.get(metric)), _number(keyed[_row_key(row)].get(metric))
+                if _finite(want) and _finite(have):
+                    found[_row_key(row)][metric] = max(found[_row_key(row)][metric],
+                                                       abs(want - have))  # fmt: skip
+    return found
 
 
 def check_golden_target(path: Path, update: bool) -> None:
@@ -150,6 +272,15 @@ def read_golden(path: Path) -> dict:
     ):  # fmt: skip
         raise StoreError(path, "not a valid golden file (no list of rows with cell, controller "
                          "and metric values)", remedy)  # fmt: skip
+    sensitive = golden.get("rounding_sensitive", {})
+    if not isinstance(sensitive, dict) or not all(
+        isinstance(metrics, dict) and all(
+            isinstance(name, str) and isinstance(move, (int, float)) and not isinstance(move, bool)
+            and math.isfinite(move) and move >= 0 for name, move in metrics.items())
+        for metrics in sensitive.values()
+    ):  # fmt: skip
+        raise StoreError(path, "not a valid golden file (rounding_sensitive is not rows of "
+                         "metric names and moves >= 0)", remedy)  # fmt: skip
     return golden
 
 
@@ -170,22 +301,40 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
         store = Path(out) if out is not None else Path(scratch) / study.name
         run_study(study, store, force=True)
         rows, manifest = summary_rows(store)
+        if golden is None:
+            table, probe_tables, probe_rows = read_table(store), [], []
+            for number, values in enumerate(probe_values(study)):
+                probe_store = Path(scratch) / f"probe{number}"
+                run_study(study.with_values(values), probe_store, force=True)
+                probe_tables.append(read_table(probe_store))
+                probe_rows.append(summary_rows(probe_store)[0])
+            sensitive = _probe_moves(rounding_sensitive(table, probe_tables, rows), rows,
+                                     probe_rows)  # fmt: skip
     dt = float(np.max([cell["dt"] for cell in manifest["cells"]]))
     if golden is None:
         golden = {"study": str(study_path), "digest": study.digest,
                   "tolerances": {"exact": list(EXACT) + ["status_*", "needed_for_*"],
-                                 "times": f"{TIME_STEPS} dt", "others": f"{RELATIVE:g} relative"},
+                                 "times": f"{TIME_STEPS} dt", "others": f"{RELATIVE:g} relative",
+                                 "rounding_sensitive": f"{SENSITIVE_RELATIVE:g} relative or 3x "
+                                 "the probe's move"},
+                  "probe": probe_values(study),
+                  "rounding_sensitive": sensitive,
                   "rows": rows}  # fmt: skip
         Path(golden_path).parent.mkdir(parents=True, exist_ok=True)
         write_text_atomic(Path(golden_path), json.dumps(golden, indent=1) + "\n")
-        say(f"wrote {golden_path}: {len(rows)} rows of summary metrics")
+        count = sum(len(metrics) for metrics in sensitive.values())
+        say(f"wrote {golden_path}: {len(rows)} rows of summary metrics; {count} metric(s) in "
+            f"{len(sensitive)} row(s) decided by rounding (a trajectory they rest on moved in a "
+            f"probe run), held to {SENSITIVE_RELATIVE:g} relative")  # fmt: skip
         return 0
     if golden.get("digest") != study.digest:
         say(f"note: the golden file was made from study digest {golden.get('digest')}, this study "
             f"is {study.digest}")  # fmt: skip
     differences = compare(golden, rows, dt)
+    count = sum(len(metrics) for metrics in golden.get("rounding_sensitive", {}).values())
+    loosely = f" ({count} decided by rounding, within their wider tolerance)" if count else ""
     if not differences:
-        say(f"same: {len(rows)} rows of summary metrics agree with {golden_path}")
+        say(f"same: {len(rows)} rows of summary metrics agree with {golden_path}{loosely}")
         return 0
     say(f"{len(differences)} difference(s) from {golden_path} (a metric moved, or is unchecked):")
     for line in differences:

@@ -220,3 +220,18 @@ def test_memory_strategy_reads_a_study_table():
     strategy = memory_strategy({"kind": "compressed", "tolerance": 1e-8})
     assert isinstance(strategy, CompressedMemory) and strategy.tolerance == 1e-8
     assert memory_strategy("compressed").tolerance == 1e-10
+
+
+def test_the_exact_window_is_a_power_of_two_the_kernels_can_mask():
+    """The kernels take n mod L as n & (L - 1): every L the designer may choose is a power of two,
+    and coefficients for another L are refused rather than indexed wrongly."""
+    import dataclasses
+
+    from fomc.engine.memory.compressed import compressed_coefficients
+    from fomc.engine.memory.soe import EXACT_STEPS_CANDIDATES
+
+    assert all(value & (value - 1) == 0 for value in EXACT_STEPS_CANDIDATES)
+    kernel = compress_kernel(0.9, 2000, 1e-8)
+    assert compressed_coefficients(kernel)[0] == kernel.exact_steps
+    with pytest.raises(ValueError, match="power of two"):
+        compressed_coefficients(dataclasses.replace(kernel, exact_steps=6))

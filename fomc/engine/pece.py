@@ -18,12 +18,13 @@ which puts each trajectory in a task of its own (``fomc bench`` shows the effect
 loop runs over B, one GPU thread per trajectory.
 
 A trajectory's parameter row is copied into the task's own storage before its march
-(:class:`_LocalRow`), and the corrector passes run as a loop whose body the compiler knows runs at
-least once: then a value of the row and of t that a step's evaluations share, such as the
-forcing's cos(w t) from :mod:`fomc.engine.trig`, can be computed once per step, where the row read
-from its array is read again after every store (Taichi tells LLVM nothing about which arrays
-alias) and the corrector's evaluations inside a loop that may run zero times cannot serve the
-accepted state's (README, "Where the time goes").
+(:class:`_LocalRow`), the history ring's length is read once (:class:`_LocalRing`: the integer
+divisions of its slots can then be shared), and the corrector passes run as a loop whose body the
+compiler knows runs at least once: then a value of the row and of t that a step's evaluations
+share, such as the forcing's cos(w t) from :mod:`fomc.engine.trig`, can be computed once per
+step, where the row read from its array is read again after every store (Taichi tells LLVM
+nothing about which arrays alias) and the corrector's evaluations inside a loop that may run
+zero times cannot serve the accepted state's (README, "Where the time goes").
 """
 
 import math
@@ -165,7 +166,7 @@ def _build_kernel(
         params_array: array2,
         memory_state: memory_array,
         memory_coefficients: array1,
-        past: array3,
+        past_array: array3,
         saved: array3,
         saved_aux: array3,
         observed: array2,
@@ -188,18 +189,19 @@ def _build_kernel(
                 row = vector_row(0.0)
                 for j in ti.static(range(problem.n_params)):
                     row[j] = params_array[traj, j]
+                # the row and the ring as every ti.func reads them, bound once (_TaskView)
+                params = ti.static(_LocalRow(row, params_array, traj))
+                window = past_array.shape[2] - 1
+                past = ti.static(_LocalRing(past_array, window))
                 if ti.static(n_tab_problem + n_tab_observer > 0):
-                    fill_tables(
-                        past, traj, _LocalRow(row, params_array, traj), observer_settings, dt
-                    )
+                    fill_tables(past, traj, params, observer_settings, dt)
                 y_0 = vector(0.0)
                 for i in ti.static(range(n_state)):
                     y_0[i] = initial_state[traj, i]
-                window = past.shape[2] - 1
                 for i in ti.static(range(n_state)):
                     past[traj, i, window] = y_0[i]
                 store_state(past, traj, 0, y_0)
-                code = check(0.0, y_0, traj, _LocalRow(row, params_array, traj), state_bound)
+                code = check(0.0, y_0, traj, params, state_bound)
                 # f_0 reads the prehistory, which holds the signals at 0: so the signals first,
                 # then f_0, not through accept; with rhs_aux, as two passes of one call, so that
                 # the kernel holds one copy less of its right side's code (a control law's: about
@@ -207,9 +209,7 @@ def _build_kernel(
                 f_0 = vector(0.0)
                 if ti.static(has_rhs_aux):
                     for evaluation in range(2):
-                        f_pass, signals_0 = rhs_aux(
-                            0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past
-                        )
+                        f_pass, signals_0 = rhs_aux(0.0, y_0, traj, 0, params, past)
                         f_0 = f_pass  # the second pass's stays: it read the prehistory
                         if evaluation == 0:
                             store_initial_signals(past, traj, signals_0)
@@ -218,9 +218,9 @@ def _build_kernel(
                         store_initial_signals(
                             past,
                             traj,
-                            aux(0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past),
+                            aux(0.0, y_0, traj, 0, params, past),
                         )
-                    f_plain_0 = rhs(0.0, y_0, traj, 0, _LocalRow(row, params_array, traj), past)
+                    f_plain_0 = rhs(0.0, y_0, traj, 0, params, past)
                     f_0 = f_plain_0
                 record(memory_state, local, memory_coefficients, traj, 0, f_0)
                 save(saved, saved_aux, past, traj, 0, y_0, 0)
@@ -230,7 +230,7 @@ def _build_kernel(
                         y_0,
                         traj,
                         0,
-                        _LocalRow(row, params_array, traj),
+                        params,
                         past,
                         observed,
                         observer_settings,
@@ -249,27 +249,23 @@ def _build_kernel(
                         passes = 0
                         while True:  # >= 1 pass, and the compiler can tell (module docstring)
                             y_new = y_explicit + corrector_factor * rhs(
-                                t, y_new, traj, step, _LocalRow(row, params_array, traj), past
+                                t, y_new, traj, step, params, past
                             )
                             passes += 1
                             if passes >= corrector_iterations:
                                 break
-                        code = check(
-                            t, y_new, traj, _LocalRow(row, params_array, traj), state_bound
-                        )
+                        code = check(t, y_new, traj, params, state_bound)
                         if code == 0:
                             y = y_new
                             # a fresh name on purpose: see the scoping note in engine/problem.py
-                            f_new = accept(
-                                past, traj, step, y, t, _LocalRow(row, params_array, traj)
-                            )
+                            f_new = accept(past, traj, step, y, t, params)
                             if ti.static(has_observer):
                                 observe(
                                     t,
                                     y,
                                     traj,
                                     step,
-                                    _LocalRow(row, params_array, traj),
+                                    params,
                                     past,
                                     observed,
                                     observer_settings,
@@ -297,16 +293,28 @@ def _build_kernel(
     return march
 
 
-class _LocalRow:
+class _TaskView(tuple):
+    """An array as a trajectory's task reads it, part of it held in the task's own storage.
+
+    Bound once per trajectory in the kernel with ``name = ti.static(View(...))`` and handed to
+    every ``ti.func`` in the array's place. (A Taichi kernel binds a Python object to a name only
+    through ``ti.static``, which takes tuples: hence an empty tuple with attributes. The object
+    lives while the kernel is compiled, its fields are the kernel's values.)"""
+
+    # makes Taichi's frontend take the constructor for its own, so it does not warn that a
+    # Python function is called inside a kernel (it is evaluated while the kernel is compiled)
+    _is_taichi_function = False
+
+    def __new__(cls, *fields):
+        return super().__new__(cls, ())
+
+
+class _LocalRow(_TaskView):
     """A trajectory's parameter row held in its task's storage (``row``, a ``ti.Vector`` of the
     kernel), read the way every ``ti.func`` reads the parameter array: ``params[traj, column]``.
     A compile-time ``column`` reads the copy; a column computed at run time (a series'
     coefficients in a loop) reads ``array`` itself, so that the copy never needs run-time
     indexing, which would move all of it from registers to the stack."""
-
-    # makes Taichi's frontend take the constructor for its own, so it does not warn that a
-    # Python function is called inside a kernel (it is evaluated while the kernel is compiled)
-    _is_taichi_function = False
 
     def __init__(self, row, array, traj) -> None:
         self.row, self.array, self.traj = row, array, traj
@@ -318,6 +326,27 @@ class _LocalRow:
         if isinstance(column, int):
             return impl.subscript(None, self.row, column)
         return impl.subscript(None, self.array, self.traj, column)
+
+
+class _LocalRing(_TaskView):
+    """The history ring ``array`` (B, channels, window + 1), read and written as the array itself
+    (``past[traj, channel, slot]``, ``past.shape``), with its ``window`` a value of the task,
+    computed once per trajectory. Every :func:`~fomc.engine.problem.past_value` takes ``step mod
+    window``: with the window read from the array's shape again after every store (Taichi tells
+    LLVM nothing about which memory a store may change), no two reads at the same step could
+    share that integer division."""
+
+    def __init__(self, array, window) -> None:
+        self.array, self.window = array, window
+
+    @property
+    def shape(self):
+        return (self.array.shape[0], self.array.shape[1], self.window + 1)
+
+    def __getitem__(self, index):
+        from taichi.lang import impl
+
+        return impl.subscript(None, self.array, *index)
 
 
 def _kernel_for(

@@ -18,7 +18,9 @@ A strategy provides (see :class:`MemoryStrategy`):
 2. ``functions(n_state)`` -> ``(convolve, record)``, two ``@ti.func`` for that state size:
    ``convolve(state, local, coefficients, traj, n) -> (P, C)`` (two ``ti.Vector`` of n_state)
    and ``record(state, local, coefficients, traj, n, f)`` storing the vector ``f_n``; the engine
-   calls ``record`` for n = 0, 1, ... in order, after the step to ``t_n`` is accepted. ``local``
+   calls ``record`` for n = 0, 1, ... in order, after the step to ``t_n`` is accepted, n = 0 as
+   the Python int 0 (so that ``n: ti.template()`` can compile that first call apart) and later
+   n as a kernel value. ``local``
    is the trajectory's own storage inside its task (``local_storage(n_state)``, a ``@ti.func``
    the engine calls once per trajectory, before its first step; by default one unused number):
    values kept there stay in registers and the task's stack for the whole march, where the

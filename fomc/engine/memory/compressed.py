@@ -73,15 +73,27 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
         return exact, (2 * exact + 1) * n_state
 
     @ti.func
-    def record(state: ti.template(), local: ti.template(), coefficients: ti.template(), traj, n, f):
+    def store_first(state: ti.template(), coefficients: ti.template(), traj, f):
         exact, width = sizes(coefficients)
-        base = traj * width
-        extra = base + 2 * exact * n_state  # f_0
-        if n == 0:
-            for i in ti.static(range(n_state)):
-                state[extra + i] = f[i]
+        extra = traj * width + 2 * exact * n_state  # f_0
+        for i in ti.static(range(n_state)):
+            state[extra + i] = f[i]
+
+    @ti.func
+    def record(
+        state: ti.template(), local: ti.template(), coefficients: ti.template(), traj,
+        n: ti.template(), f,
+    ):  # fmt: skip
+        if ti.static(isinstance(n, int) and n == 0):
+            # the engine's step 0 (a compile-time 0): without the modes' unrolled update, of
+            # which the kernel then holds one copy, not two (compile time: fomc bench section 7)
+            store_first(state, coefficients, traj, f)
+        elif n == 0:
+            store_first(state, coefficients, traj, f)
         else:
-            ring = base + (exact - 1 - n % exact) * n_state
+            exact, width = sizes(coefficients)
+            base = traj * width
+            ring = base + (exact - 1 - (n & (exact - 1))) * n_state  # n mod L (L = 2^j)
             # the value leaving the ring (f_{n-L}, or 0 while n <= L) enters the modes
             leaving = vector(0.0)
             for i in ti.static(range(n_state)):
@@ -109,7 +121,7 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
         exact, width = sizes(coefficients)
         base = traj * width
         extra = base + 2 * exact * n_state
-        start = base + (exact - 1 - n % exact) * n_state
+        start = base + (exact - 1 - (n & (exact - 1))) * n_state
         tables_at = HEADER + 2 * exact + 3 * modes
         horizon = (coefficients.shape[0] - tables_at) // 2
         b_n = coefficients[tables_at + n]
@@ -136,6 +148,9 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
 def compressed_coefficients(kernel: SoeKernel) -> np.ndarray:
     """The shared coefficient array (layout in the module docstring) for ``kernel``."""
     exact, count = kernel.exact_steps, kernel.n_steps + 1
+    if exact < 1 or exact & (exact - 1):
+        # the kernels take n mod L as a bit mask: an integer division per step less
+        raise ValueError(f"the exact window L = {exact} must be a power of two")
     shift = np.exp(-kernel.rates * exact)
     padding = np.zeros(compiled_modes(kernel.modes) - kernel.modes)
     return np.concatenate(

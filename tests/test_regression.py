@@ -10,6 +10,8 @@ import re
 import tomllib
 from pathlib import Path
 
+import pytest
+
 from fomc.metrics import TABLE, lookup
 from fomc.report.regress import compare, regress
 
@@ -174,3 +176,18 @@ def test_a_golden_file_with_a_malformed_rounding_mark_is_refused(tmp_path):
         path.write_text(json.dumps({**golden, "rounding_sensitive": bad}))
         with pytest.raises(StoreError, match="rounding_sensitive"):
             read_golden(path)
+
+
+def test_the_probes_perturb_the_memory_and_never_repeat_the_study():
+    from fomc.report.regress import probe_values
+    from fomc.study.config import load_study
+
+    study = load_study(STUDY)
+    tolerances = [p["engine.memory"]["tolerance"] for p in probe_values(study)]
+    assert tolerances == pytest.approx([1e-11, 3e-11], rel=1e-12)
+    at_the_bound = {"kind": "compressed", "tolerance": 1e-13}
+    for memory, expected in (("full", [1e-13, 3e-13]), (at_the_bound, [1e-12, 1e-13 / 0.3])):
+        probes = probe_values(study.with_values({"engine.memory": memory}))
+        got = [p["engine.memory"]["tolerance"] for p in probes]
+        assert got == pytest.approx(expected, rel=1e-12)
+        assert all(p["engine.memory"]["kind"] == "compressed" for p in probes)

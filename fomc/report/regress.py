@@ -159,9 +159,12 @@ def probe_values(study) -> list[dict]:
     (a relative weight error between 1e-13 and 1e-10), nothing else."""
     memory = study.memory if isinstance(study.memory, dict) else {"kind": study.memory}
     base = float(memory.get("tolerance", 1e-10)) if memory.get("kind") == "compressed" else 1e-12
-    return [{"engine.memory": {"kind": "compressed",
-                               "tolerance": max(base * factor, 1e-13)}}
-            for factor in PROBES]  # fmt: skip
+    from fomc.engine.memory.soe import TOLERANCE_RANGE
+
+    low = TOLERANCE_RANGE[0]  # below it the probes go the other way: never the study itself
+    tolerances = [factor * base if factor * base >= low else base / factor for factor in PROBES]
+    return [{"engine.memory": {"kind": "compressed", "tolerance": tolerance}}
+            for tolerance in tolerances]  # fmt: skip
 
 
 #: A summary metric's trajectory column (the longest that prefixes it), and the counts' columns.

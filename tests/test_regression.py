@@ -160,6 +160,12 @@ def test_the_probe_marks_what_rests_on_a_moved_trajectory():
     assert set(marked) == {"0 a", "0 b"}
     assert set(marked["0 a"]) == {"steady_state_error_q50"}
     assert set(marked["0 b"]) == {"converged", "success", "needed_for_2pct"}
+    stopped = base.assign(status=["OK", "OK", "OK", "OK"])
+    moved_status = stopped.copy()
+    moved_status.loc[0, "status"] = "OUT_OF_BOUNDS"
+    rows_with_counts = [{**row, "stopped": 0, "status_OK": 1.0} for row in rows]
+    marked = rounding_sensitive(stopped, [moved_status], rows_with_counts)
+    assert set(marked) == {"0 a"} and set(marked["0 a"]) == {"stopped", "status_OK"}
 
 
 def test_a_golden_file_with_a_malformed_rounding_mark_is_refused(tmp_path):

@@ -157,29 +157,27 @@ PROBES = (0.1, 0.3)
 def probe_values(study) -> list[dict]:
     """The settings of the probe runs: the study's memory perturbed at about the rounding's scale
     (a relative weight error between 1e-13 and 1e-10), nothing else."""
-    memory = study.memory if isinstance(study.memory, dict) else {"kind": study.memory}
-    base = float(memory.get("tolerance", 1e-10)) if memory.get("kind") == "compressed" else 1e-12
     from fomc.engine.memory.soe import TOLERANCE_RANGE
 
+    memory = study.memory if isinstance(study.memory, dict) else {"kind": study.memory}
+    base = float(memory.get("tolerance", 1e-10)) if memory.get("kind") == "compressed" else 1e-12
     low = TOLERANCE_RANGE[0]  # below it the probes go the other way: never the study itself
     tolerances = [factor * base if factor * base >= low else base / factor for factor in PROBES]
     return [{"engine.memory": {"kind": "compressed", "tolerance": tolerance}}
             for tolerance in tolerances]  # fmt: skip
 
 
-#: A summary metric's trajectory column (the longest that prefixes it), and the counts' columns.
-_COUNT_COLUMNS = {"trajectories": None, "converged": "converged", "success": "converged",
-                  "periodic": "periodicity_time"}  # fmt: skip
+#: The trajectory column a summary count or share rests on, by the metric's name or prefix; any
+#: other metric rests on the longest column name that prefixes it.
+_COUNT_SOURCES = {"converged": "converged", "success": "converged", "needed_for": "converged",
+                  "periodic": "periodicity_time", "stopped": "status",
+                  "status": "status"}  # fmt: skip
 
 
 def _source_column(metric: str, columns) -> str | None:
-    for count, column in _COUNT_COLUMNS.items():
-        if metric == count or metric.startswith(count + "_") and column == "converged":
+    for prefix, column in _COUNT_SOURCES.items():
+        if metric == prefix or metric.startswith(prefix + "_"):
             return column
-    if metric.startswith("needed_for"):
-        return "converged"
-    if metric.startswith("status_"):
-        return "status"
     found = [c for c in columns if metric == c or metric.startswith(c + "_")]
     return max(found, key=len) if found else None
 
@@ -305,8 +303,9 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
         run_study(study, store, force=True)
         rows, manifest = summary_rows(store)
         if golden is None:
+            probes = probe_values(study)
             table, probe_tables, probe_rows = read_table(store), [], []
-            for number, values in enumerate(probe_values(study)):
+            for number, values in enumerate(probes):
                 probe_store = Path(scratch) / f"probe{number}"
                 run_study(study.with_values(values), probe_store, force=True)
                 probe_tables.append(read_table(probe_store))
@@ -320,7 +319,7 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
                                  "times": f"{TIME_STEPS} dt", "others": f"{RELATIVE:g} relative",
                                  "rounding_sensitive": f"{SENSITIVE_RELATIVE:g} relative or 3x "
                                  "the probe's move"},
-                  "probe": probe_values(study),
+                  "probe": probes,
                   "rounding_sensitive": sensitive,
                   "rows": rows}  # fmt: skip
         Path(golden_path).parent.mkdir(parents=True, exist_ok=True)

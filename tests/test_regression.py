@@ -112,7 +112,7 @@ def test_another_cpus_summary_agrees_with_the_golden_file():
 
 
 def test_only_the_loops_that_do_not_contract_are_held_loosely():
-    """The probes mark the adaptive rows (8 of their 24 trajectories chaotic) and no linear one;
+    """The probes mark the adaptive rows (8 of their 48 trajectories chaotic) and no linear one;
     a marked metric moved by 10 % passes, by 50 % fails and says why; an unmarked metric of the
     same row still fails at 1e-4."""
     golden = json.loads(GOLDEN.read_text())
@@ -140,7 +140,7 @@ def test_the_probe_marks_what_rests_on_a_moved_trajectory():
     below 1e-4 mark nothing."""
     import pandas as pd
 
-    from fomc.report.regress import rounding_sensitive
+    from fomc.report.regress import rounding_sensitive, trajectory_moves
 
     base = pd.DataFrame({
         "cell": [0, 0, 0, 0], "controller": ["a", "a", "b", "b"], "trajectory": [0, 1, 0, 1],
@@ -166,6 +166,10 @@ def test_the_probe_marks_what_rests_on_a_moved_trajectory():
     rows_with_counts = [{**row, "stopped": 0, "status_OK": 1.0} for row in rows]
     marked = rounding_sensitive(stopped, [moved_status], rows_with_counts)
     assert set(marked) == {"0 a"} and set(marked["0 a"]) == {"stopped", "status_OK"}
+    # what --update prints: each trajectory's largest relative move over both probes
+    moves = trajectory_moves(base, [quiet, chaotic])
+    assert moves[1] == pytest.approx(0.05 / 0.75) and moves[0] == pytest.approx(1e-6, rel=1e-5)
+    assert moves[2] == pytest.approx(1e-6, rel=1e-5)
 
 
 def test_a_golden_file_with_a_malformed_rounding_mark_is_refused(tmp_path):

@@ -52,8 +52,8 @@ RELATIVE = 1e-6
 ABSOLUTE = 1e-12  # for values that are 0 up to rounding (an interval's bound at p = 0)
 TIME_STEPS = 2
 #: A trajectory's value that a probe run moved beyond this (relative) is decided by rounding:
-#: on tests/regression's study the chaotic adaptive trajectories moved by 4e-2 to 0.23, every
-#: other value by at most 2.4e-6 (``fomc regress --update`` prints how many it found).
+#: on tests/regression's study 8 of 96 trajectories (chaotic adaptive ones) moved by 0.057 to
+#: 0.23, every other by at most 2.4e-6 (``fomc regress --update`` prints these figures).
 TRAJECTORY_MOVE = 1e-4
 #: What such a metric is held to (relative), or three times its probe's move if that is larger.
 SENSITIVE_RELATIVE = 0.25
@@ -222,6 +222,22 @@ def rounding_sensitive(table, probe_tables, rows: list[dict]) -> dict:
     return found
 
 
+def trajectory_moves(table, probe_tables) -> np.ndarray:
+    """Each trajectory's largest relative move over its finite float columns between the run
+    (``table``) and any probe: what ``--update`` reports, beside :data:`TRAJECTORY_MOVE`."""
+    keys = ["cell", "controller", "trajectory"]
+    columns = [c for c in table.columns if table[c].dtype.kind == "f" and "." not in c]
+    largest = np.zeros(len(table))
+    for probe in probe_tables:
+        joined = table.merge(probe, on=keys, how="left", suffixes=("", "@probe"))
+        for column in columns:
+            here, there = joined[column].to_numpy(), joined[column + "@probe"].to_numpy()
+            with np.errstate(invalid="ignore", divide="ignore"):
+                move = np.abs(here - there) / np.maximum(np.abs(here), np.abs(there))
+            largest = np.maximum(largest, np.where(np.isfinite(move), move, 0.0))
+    return largest
+
+
 def _probe_moves(found: dict, rows: list[dict], probe_rows: list[list[dict]]) -> dict:
     """``found`` with each metric's largest move between ``rows`` and the probes' rows."""
     for probe in probe_rows:
@@ -312,6 +328,7 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
                 probe_rows.append(summary_rows(probe_store)[0])
             sensitive = _probe_moves(rounding_sensitive(table, probe_tables, rows), rows,
                                      probe_rows)  # fmt: skip
+            moves = trajectory_moves(table, probe_tables)
     dt = float(np.max([cell["dt"] for cell in manifest["cells"]]))
     if golden is None:
         golden = {"study": str(study_path), "digest": study.digest,
@@ -325,9 +342,13 @@ def regress(study_path: Path, golden_path: Path, *, update: bool, out: Path | No
         Path(golden_path).parent.mkdir(parents=True, exist_ok=True)
         write_text_atomic(Path(golden_path), json.dumps(golden, indent=1) + "\n")
         count = sum(len(metrics) for metrics in sensitive.values())
+        far, near = moves[moves > TRAJECTORY_MOVE], moves[moves <= TRAJECTORY_MOVE]
+        spread = f" ({far.min():.2g} to {far.max():.2g})" if far.size else ""
         say(f"wrote {golden_path}: {len(rows)} rows of summary metrics; {count} metric(s) in "
             f"{len(sensitive)} row(s) decided by rounding (a trajectory they rest on moved in a "
-            f"probe run), held to {SENSITIVE_RELATIVE:g} relative")  # fmt: skip
+            f"probe run), held to {SENSITIVE_RELATIVE:g} relative; the probes moved {far.size} "
+            f"of {moves.size} trajectories beyond {TRAJECTORY_MOVE:g} relative{spread}, every "
+            f"other by at most {near.max() if near.size else 0.0:.2g}")  # fmt: skip
         return 0
     if golden.get("digest") != study.digest:
         say(f"note: the golden file was made from study digest {golden.get('digest')}, this study "

@@ -46,10 +46,10 @@ def main() -> None:
         caught.seek(0)
         plain = re.sub(r"\x1b\[[0-9;]*m", "", caught.read())
     print(f"bare adaptive loop, compressed memory, N = {args.steps}, opt_level = {args.opt_level}")
-    for line in plain.splitlines():
+    for line in plain.splitlines():  # a timed line: seconds, or ms and us for a fast compile
         if re.search(r"\b(compile_kernel|compile_to_offloads|lower_ast|full_simplify|"
                      r"whole_kernel_cse|optimize_module)\b", line) and re.search(
-                         r"\d+\.\d+ +(s|ms|us) ", line):  # fmt: skip (a fast compile is in ms)
+                         r"\d+\.\d+ +(s|ms|us) ", line):  # fmt: skip
             print(" ", re.sub(r"\s+", " ", line.strip()))
 
 

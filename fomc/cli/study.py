@@ -55,7 +55,9 @@ def configure(commands) -> None:
     regress.add_argument("golden", type=Path, help="golden summary metrics (JSON)")
     regress.add_argument(
         "--update", action="store_true",
-        help="(re)write the golden file; without it a missing golden file is an error",
+        help="(re)write the golden file, running the study twice more with its memory perturbed "
+        "to find the metrics rounding decides (three runs in all); without it a missing golden "
+        "file is an error",
     )  # fmt: skip
     regress.add_argument("--out", type=Path, help="keep the run's store here (default: a temp dir)")
     report = commands.add_parser("report", help="(re)build the report of a study's results")

@@ -182,6 +182,32 @@ def _source_column(metric: str, columns) -> str | None:
     return max(found, key=len) if found else None
 
 
+_TRAJECTORY_KEYS = ["cell", "controller", "trajectory"]
+
+
+def _column_moves(table, probe):
+    """For each column of the run's ``table`` against one ``probe`` table, per trajectory (the
+    run's row order): ``(column, joined, changed, move)``, ``changed`` beyond
+    :data:`TRAJECTORY_MOVE` relative (a time reached in one run only, or a non-float value that
+    differs: any change), ``move`` the relative move of a float value (0 elsewhere)."""
+    joined = table.merge(probe, on=_TRAJECTORY_KEYS, how="left", suffixes=("", "@probe"))
+    for column in table.columns:
+        if column in _TRAJECTORY_KEYS or "." in column:
+            continue
+        here, there = joined[column].to_numpy(), joined[column + "@probe"].to_numpy()
+        if here.dtype.kind == "f":
+            both = np.isfinite(here) & np.isfinite(there)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                distance = np.abs(here - there)
+                larger = np.maximum(np.abs(here), np.abs(there))
+                far = distance > np.maximum(TRAJECTORY_MOVE * larger, ABSOLUTE)
+                move = np.where(both & (larger > 0), distance / larger, 0.0)
+            changed = np.where(both, far, np.isfinite(here) != np.isfinite(there))
+        else:
+            changed, move = here != there, np.zeros(len(here))
+        yield column, joined, changed, move
+
+
 def rounding_sensitive(table, probe_tables, rows: list[dict]) -> dict:
     """``{"cell controller": {metric: move}}``: the summary metrics of ``rows`` that rest on a
     trajectory column some trajectory of that row's group moved in a probe run beyond
@@ -192,21 +218,10 @@ def rounding_sensitive(table, probe_tables, rows: list[dict]) -> dict:
     Per trajectory because a chaotic trajectory moves under nearly any perturbation, while a
     quantile moves only where one crosses its neighbours: a probe seen only through the summary
     missed metrics another CPU then moved."""
-    keys = ["cell", "controller", "trajectory"]
-    columns = [c for c in table.columns if c not in keys and "." not in c]
+    columns = [c for c in table.columns if c not in _TRAJECTORY_KEYS and "." not in c]
     moved: dict[tuple, set] = {}
     for probe in probe_tables:
-        joined = table.merge(probe, on=keys, suffixes=("", "@probe"))
-        for column in columns:
-            here, there = joined[column].to_numpy(), joined[column + "@probe"].to_numpy()
-            if here.dtype.kind == "f":
-                both = np.isfinite(here) & np.isfinite(there)
-                scale = TRAJECTORY_MOVE * np.maximum(np.abs(here), np.abs(there))
-                with np.errstate(invalid="ignore"):
-                    far = np.abs(here - there) > np.maximum(scale, ABSOLUTE)
-                changed = np.where(both, far, np.isfinite(here) != np.isfinite(there))
-            else:
-                changed = here != there
+        for column, joined, changed, _ in _column_moves(table, probe):
             for cell, controller in joined.loc[changed, ["cell", "controller"]].itertuples(
                 index=False
             ):
@@ -225,16 +240,10 @@ def rounding_sensitive(table, probe_tables, rows: list[dict]) -> dict:
 def trajectory_moves(table, probe_tables) -> np.ndarray:
     """Each trajectory's largest relative move over its finite float columns between the run
     (``table``) and any probe: what ``--update`` reports, beside :data:`TRAJECTORY_MOVE`."""
-    keys = ["cell", "controller", "trajectory"]
-    columns = [c for c in table.columns if table[c].dtype.kind == "f" and "." not in c]
     largest = np.zeros(len(table))
     for probe in probe_tables:
-        joined = table.merge(probe, on=keys, how="left", suffixes=("", "@probe"))
-        for column in columns:
-            here, there = joined[column].to_numpy(), joined[column + "@probe"].to_numpy()
-            with np.errstate(invalid="ignore", divide="ignore"):
-                move = np.abs(here - there) / np.maximum(np.abs(here), np.abs(there))
-            largest = np.maximum(largest, np.where(np.isfinite(move), move, 0.0))
+        for _, _, _, move in _column_moves(table, probe):
+            largest = np.maximum(largest, move)
     return largest
 
 

@@ -27,7 +27,13 @@ kernels serve every K). With K known when the kernel is compiled, each mode's up
 straight-line code on values the compiler keeps in registers and vectorises; in the array, every
 store made LLVM load every array's address again (Taichi tells it nothing about aliasing) and
 the recursion stayed scalar (``scripts/modes_microbench.py`` times both layouts side by side;
-README, "Where the time goes").
+README, "Where the time goes"). The update runs in groups of :data:`MODE_GROUP` modes, each
+under a test that always holds but that the compiler cannot decide (``first < K'``, K' read from
+the coefficients), so that each group is a basic block of its own; within a group the two parts
+are summed over blocks of :data:`MODE_BLOCK` modes and the blocks' sums as a balanced tree. With
+the whole update one basic block and each part one chain of K' additions, LLVM's SLP vectoriser
+left half of the update scalar at K' = 32 and nearly all of it beyond (the bare adaptive loop
+about twice as slow at K' = 36 as at 32; README, "Where the time goes").
 
 Coefficients (float64, shared): ``[L, K', b_0..b_{L-1}, c_0..c_{L-1}, e^(-s_k), B_k e^(-s_k L),
 C_k e^(-s_k L), b_0..b_N, s_0..s_N]``, K' the compiled modes (the padding's decay and amplitudes
@@ -52,10 +58,27 @@ HEADER = 2  # L and K, stored as floats (exact small integers)
 #: The compiled number of modes is K rounded up to a multiple of this (a kernel per K' only).
 MODE_BLOCK = 4
 
+#: The modes' update runs in groups of this many modes, each a basic block of its own.
+MODE_GROUP = 16
+
 
 def compiled_modes(modes: int) -> int:
     """K' = K rounded up to a multiple of :data:`MODE_BLOCK`: the modes a kernel is compiled for."""
     return -(-modes // MODE_BLOCK) * MODE_BLOCK
+
+
+def _pairwise_sum(parts, zero):
+    """The sum of a list of (predictor, corrector) pairs of kernel vectors, as a balanced tree
+    (evaluated while the kernel is compiled: the tree's shape is the code's); ``zero`` for none."""
+    if not parts:
+        return zero, zero
+    while len(parts) > 1:
+        pairs = [
+            (parts[j][0] + parts[j + 1][0], parts[j][1] + parts[j + 1][1])
+            for j in range(0, len(parts) - 1, 2)
+        ]
+        parts = pairs + ([parts[-1]] if len(parts) % 2 else [])
+    return parts[0]
 
 
 @cache
@@ -80,6 +103,28 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
             state[extra + i] = f[i]
 
     @ti.func
+    def update_group(
+        local: ti.template(), coefficients: ti.template(), decay_at, leaving, first: ti.template()
+    ):
+        # modes first .. first + MODE_GROUP - 1 (those below K'); their two parts, summed over
+        # blocks of MODE_BLOCK modes and the blocks' sums as a balanced tree
+        block_parts = []
+        for start in ti.static(range(first, min(first + MODE_GROUP, modes), MODE_BLOCK)):
+            predictor_block = vector(0.0)
+            corrector_block = vector(0.0)
+            for k in ti.static(range(start, start + MODE_BLOCK)):
+                decay = coefficients[decay_at + k]
+                to_predictor = coefficients[decay_at + modes + k]
+                to_corrector = coefficients[decay_at + 2 * modes + k]
+                for i in ti.static(range(n_state)):
+                    mode = decay * local[k, i] + leaving[i]
+                    local[k, i] = mode
+                    predictor_block[i] += to_predictor * mode
+                    corrector_block[i] += to_corrector * mode
+            block_parts.append((predictor_block, corrector_block))
+        return _pairwise_sum(block_parts, vector(0.0))
+
+    @ti.func
     def record(
         state: ti.template(), local: ti.template(), coefficients: ti.template(), traj,
         n: ti.template(), f,
@@ -98,18 +143,19 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
             leaving = vector(0.0)
             for i in ti.static(range(n_state)):
                 leaving[i] = state[ring + i]
+            decay_at = HEADER + 2 * exact
             predictor_part = vector(0.0)
             corrector_part = vector(0.0)
-            decay_at = HEADER + 2 * exact
-            for k in ti.static(range(modes)):
-                decay = coefficients[decay_at + k]
-                to_predictor = coefficients[decay_at + modes + k]
-                to_corrector = coefficients[decay_at + 2 * modes + k]
-                for i in ti.static(range(n_state)):
-                    mode = decay * local[k, i] + leaving[i]
-                    local[k, i] = mode
-                    predictor_part[i] += to_predictor * mode
-                    corrector_part[i] += to_corrector * mode
+            compiled = ti.i32(coefficients[1])  # K', the modes this kernel is compiled for
+            for first in ti.static(range(0, modes, MODE_GROUP)):
+                # always true, and a test the compiler cannot decide: each group is a basic
+                # block of its own (module docstring)
+                if first < compiled:
+                    group_predictor, group_corrector = update_group(
+                        local, coefficients, decay_at, leaving, first
+                    )
+                    predictor_part += group_predictor
+                    corrector_part += group_corrector
             for i in ti.static(range(n_state)):
                 local[modes, i] = predictor_part[i]
                 local[modes + 1, i] = corrector_part[i]

@@ -15,6 +15,7 @@ Stated bounds (measured values in the comments, on the development machine):
 """
 
 import math
+import warnings
 from decimal import Decimal, getcontext
 
 import numpy as np
@@ -214,6 +215,22 @@ def test_short_runs_are_exact(n_steps):
     full = solve(problem, [1.0], [1.0], memory="full", **settings)
     compressed = solve(problem, [1.0], [1.0], memory="compressed", **settings)
     np.testing.assert_allclose(compressed.y, full.y, rtol=1e-13, atol=1e-15)
+
+
+def test_building_the_modes_update_warns_of_nothing():
+    """The modes' update is built while its kernel compiles (groups of modes, blocks, a tree of
+    sums): none of that may be Python the Taichi frontend warns about on a user's terminal. The
+    run compiles a kernel of its own (a fresh problem) with K' = 40: two full groups and half of
+    one."""
+    problem = FractionalProblem(
+        name="forced_relaxation_again", n_state=1, n_params=1, rhs=_forced_rhs,
+        state_names=("y",), param_names=("lambda",),
+    )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SyntaxWarning)
+        run = solve(problem, [1.0], [1.0], alpha=0.5, dt=0.01, t_end=200.0,
+                    memory=CompressedMemory(1e-12))  # fmt: skip
+    assert run.memory["modes"] > 32 and np.all(np.isfinite(run.y))
 
 
 def test_memory_strategy_reads_a_study_table():

@@ -67,20 +67,6 @@ def compiled_modes(modes: int) -> int:
     return -(-modes // MODE_BLOCK) * MODE_BLOCK
 
 
-def _pairwise_sum(parts, zero):
-    """The sum of a list of (predictor, corrector) pairs of kernel vectors, as a balanced tree
-    (evaluated while the kernel is compiled: the tree's shape is the code's); ``zero`` for none."""
-    if not parts:
-        return zero, zero
-    while len(parts) > 1:
-        pairs = [
-            (parts[j][0] + parts[j + 1][0], parts[j][1] + parts[j + 1][1])
-            for j in range(0, len(parts) - 1, 2)
-        ]
-        parts = pairs + ([parts[-1]] if len(parts) % 2 else [])
-    return parts[0]
-
-
 @cache
 def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
     vector = ti.types.vector(n_state, ti.f64)
@@ -103,26 +89,35 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
             state[extra + i] = f[i]
 
     @ti.func
-    def update_group(
-        local: ti.template(), coefficients: ti.template(), decay_at, leaving, first: ti.template()
-    ):
-        # modes first .. first + MODE_GROUP - 1 (those below K'); their two parts, summed over
-        # blocks of MODE_BLOCK modes and the blocks' sums as a balanced tree
-        block_parts = []
-        for start in ti.static(range(first, min(first + MODE_GROUP, modes), MODE_BLOCK)):
-            predictor_block = vector(0.0)
-            corrector_block = vector(0.0)
-            for k in ti.static(range(start, start + MODE_BLOCK)):
+    def update_modes(
+        local: ti.template(), coefficients: ti.template(), decay_at, leaving,
+        first: ti.template(), count: ti.template(),
+    ):  # fmt: skip
+        # modes first .. first + count - 1 (count a multiple of MODE_BLOCK) and their two parts,
+        # summed over blocks of MODE_BLOCK modes and the blocks' sums as a balanced tree
+        predictor = vector(0.0)
+        corrector = vector(0.0)
+        if ti.static(count <= MODE_BLOCK):
+            for k in ti.static(range(first, first + count)):
                 decay = coefficients[decay_at + k]
                 to_predictor = coefficients[decay_at + modes + k]
                 to_corrector = coefficients[decay_at + 2 * modes + k]
                 for i in ti.static(range(n_state)):
                     mode = decay * local[k, i] + leaving[i]
                     local[k, i] = mode
-                    predictor_block[i] += to_predictor * mode
-                    corrector_block[i] += to_corrector * mode
-            block_parts.append((predictor_block, corrector_block))
-        return _pairwise_sum(block_parts, vector(0.0))
+                    predictor[i] += to_predictor * mode
+                    corrector[i] += to_corrector * mode
+        else:
+            half = ti.static(count // (2 * MODE_BLOCK) * MODE_BLOCK)
+            predictor_low, corrector_low = update_modes(
+                local, coefficients, decay_at, leaving, first, half
+            )
+            predictor_high, corrector_high = update_modes(
+                local, coefficients, decay_at, leaving, first + half, count - half
+            )
+            predictor = predictor_low + predictor_high
+            corrector = corrector_low + corrector_high
+        return predictor, corrector
 
     @ti.func
     def record(
@@ -151,8 +146,9 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
                 # always true, and a test the compiler cannot decide: each group is a basic
                 # block of its own (module docstring)
                 if first < compiled:
-                    group_predictor, group_corrector = update_group(
-                        local, coefficients, decay_at, leaving, first
+                    count = ti.static(min(MODE_GROUP, modes - first))
+                    group_predictor, group_corrector = update_modes(
+                        local, coefficients, decay_at, leaving, first, count
                     )
                     predictor_part += group_predictor
                     corrector_part += group_corrector

@@ -22,7 +22,7 @@ nothing can be hoisted out of the time loop):
 
 It prints each kernel's compile time (first launch), its rate in steps per core-second (best of
 three, process CPU time) and how far the two results differ (LLVM reassociates the sums of the
-second under fast-math). README, "Where the time goes", quotes it. The engine now keeps the
+second under fast-math). README, "Speed", quotes it. The engine now keeps the
 modes in registers and, unlike the last two kernels here, stores nothing of them: the two parts
 stay in the task's storage too, and the memory's update is the last thing in a step (code
 between it and the next step's sums slowed the study kernel).

@@ -220,8 +220,8 @@ def test_short_runs_are_exact(n_steps):
 def test_building_the_modes_update_warns_of_nothing():
     """The modes' update is built while its kernel compiles (groups of modes, blocks, a tree of
     sums): none of that may be Python the Taichi frontend warns about on a user's terminal. The
-    run compiles a kernel of its own (a fresh problem) with K' = 40: two full groups and half of
-    one."""
+    run compiles a kernel of its own (a fresh problem) with K' = 40: a group of 32 modes and one
+    of 8 under its test."""
     problem = FractionalProblem(
         name="forced_relaxation_again", n_state=1, n_params=1, rhs=_forced_rhs,
         state_names=("y",), param_names=("lambda",),

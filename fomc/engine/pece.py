@@ -24,7 +24,7 @@ compiler knows runs at least once: then a value of the row and of t that a step'
 share, such as the forcing's cos(w t) from :mod:`fomc.engine.trig`, can be computed once per
 step, where the row read from its array is read again after every store (Taichi tells LLVM
 nothing about which arrays alias) and the corrector's evaluations inside a loop that may run
-zero times cannot serve the accepted state's (README, "Where the time goes").
+zero times cannot serve the accepted state's (README, "Speed").
 """
 
 import math

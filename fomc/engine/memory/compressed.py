@@ -27,13 +27,13 @@ kernels serve every K). With K known when the kernel is compiled, each mode's up
 straight-line code on values the compiler keeps in registers and vectorises; in the array, every
 store made LLVM load every array's address again (Taichi tells it nothing about aliasing) and
 the recursion stayed scalar (``scripts/modes_microbench.py`` times both layouts side by side;
-README, "Where the time goes"). The update runs in groups of :data:`MODE_GROUP` modes, each
+README, "Speed"). The update runs in groups of :data:`MODE_GROUP` modes, each after the first
 under a test that always holds but that the compiler cannot decide (``first < K'``, K' read from
-the coefficients), so that each group is a basic block of its own; within a group the two parts
-are summed over blocks of :data:`MODE_BLOCK` modes and the blocks' sums as a balanced tree. With
-the whole update one basic block and each part one chain of K' additions, LLVM's SLP vectoriser
-left half of the update scalar at K' = 32 and nearly all of it beyond (the bare adaptive loop
-about twice as slow at K' = 36 as at 32; README, "Where the time goes").
+the coefficients), so that it is a basic block of its own; within a group the two parts are
+summed over blocks of :data:`MODE_BLOCK` modes and the blocks' sums as a balanced tree. With the
+whole update one basic block and each part one chain of K' additions, LLVM's SLP vectoriser left
+about half of the update scalar at K' = 32 and nearly all of it from K' = 36 on (the bare
+adaptive loop twice as slow at K' = 36 as now; README, "Speed").
 
 Coefficients (float64, shared): ``[L, K', b_0..b_{L-1}, c_0..c_{L-1}, e^(-s_k), B_k e^(-s_k L),
 C_k e^(-s_k L), b_0..b_N, s_0..s_N]``, K' the compiled modes (the padding's decay and amplitudes
@@ -58,8 +58,9 @@ HEADER = 2  # L and K, stored as floats (exact small integers)
 #: The compiled number of modes is K rounded up to a multiple of this (a kernel per K' only).
 MODE_BLOCK = 4
 
-#: The modes' update runs in groups of this many modes, each a basic block of its own.
-MODE_GROUP = 16
+#: The modes' update runs in groups of this many modes: the first in the step's own basic block,
+#: each further one in a block of its own.
+MODE_GROUP = 32
 
 
 def compiled_modes(modes: int) -> int:
@@ -143,9 +144,9 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
             corrector_part = vector(0.0)
             compiled = ti.i32(coefficients[1])  # K', the modes this kernel is compiled for
             for first in ti.static(range(0, modes, MODE_GROUP)):
-                # always true, and a test the compiler cannot decide: each group is a basic
-                # block of its own (module docstring)
-                if first < compiled:
+                # after the first group, a test that always holds but that the compiler cannot
+                # decide: each further group a basic block of its own (module docstring)
+                if ti.static(first == 0) or first < compiled:
                     count = ti.static(min(MODE_GROUP, modes - first))
                     group_predictor, group_corrector = update_modes(
                         local, coefficients, decay_at, leaving, first, count

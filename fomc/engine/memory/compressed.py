@@ -35,9 +35,10 @@ whole update one basic block and each part one chain of K' additions, LLVM's SLP
 about half of the update scalar at K' = 32 and nearly all of it from K' = 36 on (the bare
 adaptive loop twice as slow at K' = 36 as now; README, "Speed").
 
-Coefficients (float64, shared): ``[L, K', b_0..b_{L-1}, c_0..c_{L-1}, e^(-s_k), B_k e^(-s_k L),
-C_k e^(-s_k L), b_0..b_N, s_0..s_N]``, K' the compiled modes (the padding's decay and amplitudes
-0).
+Coefficients (float64, shared): ``[L, K', e^(-s_k), B_k e^(-s_k L), C_k e^(-s_k L), b_0..b_{L-1},
+c_0..c_{L-1}, b_0..b_N, s_0..s_N]``, K' the compiled modes (the padding's decay and amplitudes
+0): the modes' coefficients first, at places the kernel knows when it is compiled (after the
+run-time L, every one of their loads computed its own address).
 """
 
 from collections.abc import Callable
@@ -91,7 +92,7 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
 
     @ti.func
     def update_modes(
-        local: ti.template(), coefficients: ti.template(), decay_at, leaving,
+        local: ti.template(), coefficients: ti.template(), leaving,
         first: ti.template(), count: ti.template(),
     ):  # fmt: skip
         # modes first .. first + count - 1 (count a multiple of MODE_BLOCK) and their two parts,
@@ -100,9 +101,9 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
         corrector = vector(0.0)
         if ti.static(count <= MODE_BLOCK):
             for k in ti.static(range(first, first + count)):
-                decay = coefficients[decay_at + k]
-                to_predictor = coefficients[decay_at + modes + k]
-                to_corrector = coefficients[decay_at + 2 * modes + k]
+                decay = coefficients[HEADER + k]
+                to_predictor = coefficients[HEADER + modes + k]
+                to_corrector = coefficients[HEADER + 2 * modes + k]
                 for i in ti.static(range(n_state)):
                     mode = decay * local[k, i] + leaving[i]
                     local[k, i] = mode
@@ -110,11 +111,9 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
                     corrector[i] += to_corrector * mode
         else:
             half = ti.static(count // (2 * MODE_BLOCK) * MODE_BLOCK)
-            predictor_low, corrector_low = update_modes(
-                local, coefficients, decay_at, leaving, first, half
-            )
+            predictor_low, corrector_low = update_modes(local, coefficients, leaving, first, half)
             predictor_high, corrector_high = update_modes(
-                local, coefficients, decay_at, leaving, first + half, count - half
+                local, coefficients, leaving, first + half, count - half
             )
             predictor = predictor_low + predictor_high
             corrector = corrector_low + corrector_high
@@ -139,7 +138,6 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
             leaving = vector(0.0)
             for i in ti.static(range(n_state)):
                 leaving[i] = state[ring + i]
-            decay_at = HEADER + 2 * exact
             predictor_part = vector(0.0)
             corrector_part = vector(0.0)
             compiled = ti.i32(coefficients[1])  # K', the modes this kernel is compiled for
@@ -149,7 +147,7 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
                 if ti.static(first == 0) or first < compiled:
                     count = ti.static(min(MODE_GROUP, modes - first))
                     group_predictor, group_corrector = update_modes(
-                        local, coefficients, decay_at, leaving, first, count
+                        local, coefficients, leaving, first, count
                     )
                     predictor_part += group_predictor
                     corrector_part += group_corrector
@@ -165,7 +163,8 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
         base = traj * width
         extra = base + 2 * exact * n_state
         start = base + (exact - 1 - (n & (exact - 1))) * n_state
-        tables_at = HEADER + 2 * exact + 3 * modes
+        weights_at = HEADER + 3 * modes  # the exact window's weights
+        tables_at = weights_at + 2 * exact
         horizon = (coefficients.shape[0] - tables_at) // 2
         b_n = coefficients[tables_at + n]
         s_n = coefficients[tables_at + horizon + n]
@@ -176,8 +175,8 @@ def _functions(n_state: int, modes: int) -> tuple[Callable, Callable, Callable]:
             predictor_sum[i] = local[modes, i] + b_n * f_0
             corrector_sum[i] = local[modes + 1, i] + s_n * f_0
         for m in range(exact):
-            b_m = coefficients[HEADER + m]
-            c_m = coefficients[HEADER + exact + m]
+            b_m = coefficients[weights_at + m]
+            c_m = coefficients[weights_at + exact + m]
             at = start + m * n_state
             for i in ti.static(range(n_state)):
                 f = state[at + i]
@@ -199,14 +198,14 @@ def compressed_coefficients(kernel: SoeKernel) -> np.ndarray:
     return np.concatenate(
         [
             [float(exact), float(kernel.modes + padding.size)],
-            predictor_weights(kernel.alpha, max(exact, count))[:exact],
-            corrector_weights(kernel.alpha, max(exact, count))[:exact],
             np.exp(-kernel.rates),
             padding,
             kernel.predictor_amplitudes() * shift,
             padding,
             kernel.corrector_amplitudes() * shift,
             padding,
+            predictor_weights(kernel.alpha, max(exact, count))[:exact],
+            corrector_weights(kernel.alpha, max(exact, count))[:exact],
             predictor_weights(kernel.alpha, count),
             corrector_start_weights(kernel.alpha, count),
         ]

@@ -32,8 +32,8 @@ under a test that always holds but that the compiler cannot decide (``first < K'
 the coefficients), so that it is a basic block of its own; within a group the two parts are
 summed over blocks of :data:`MODE_BLOCK` modes and the blocks' sums as a balanced tree. With the
 whole update one basic block and each part one chain of K' additions, LLVM's SLP vectoriser left
-about half of the update scalar at K' = 32 and nearly all of it from K' = 36 on (the bare
-adaptive loop twice as slow at K' = 36 as now; README, "Speed").
+about half of the update scalar at K' = 32 and nearly all of it from K' = 36 on (README,
+"Speed": the bare adaptive loop at K' = 36 ran at 0.4 times its rate now).
 
 Coefficients (float64, shared): ``[L, K', e^(-s_k), B_k e^(-s_k L), C_k e^(-s_k L), b_0..b_{L-1},
 c_0..c_{L-1}, b_0..b_N, s_0..s_N]``, K' the compiled modes (the padding's decay and amplitudes

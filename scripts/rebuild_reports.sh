@@ -9,8 +9,8 @@
 # chunks, the table, the samples, the report files its manifest lists) and writes them anew.
 # reports/paper/ is written by reports/paper/run.sh (fomc simulate / upo / chaos with --out).
 # Review the diff and commit it on purpose. Time on the 2-core development machine (an AMD EPYC
-# since December 24 2026): 7.7 minutes in all, the studies 3.3 of them (duffing_robustness
-# 42 s, gyro_robustness 72 s, alpha_sweep 27 s, duffing_parameters 15 s, duffing_sensitivity 12 s:
+# since December 24 2026): 6.7 minutes in all, the studies 2.7 of them (duffing_robustness
+# 35 s, gyro_robustness 60 s, alpha_sweep 19 s, duffing_parameters 14 s, duffing_sensitivity 10 s:
 # their cost lines), the rest reports/paper.
 # FOMC: the fomc command (default .venv/bin/fomc).
 set -euo pipefail

@@ -30,6 +30,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+from pathlib import Path
 
 os.environ["FOMC_THREADS"] = "1"
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
@@ -54,7 +55,7 @@ def census(ir_path: str) -> str:
                           capture_output=True, text=True)  # fmt: skip
     if done.returncode != 0:
         return f"llc failed: {done.stderr.strip().splitlines()[-1:]}"
-    text = open(assembly).read()
+    text = Path(assembly).read_text()
     return (f"{len(_SCALAR.findall(text))} scalar and {len(_PACKED.findall(text))} packed "
             f"multiplies/adds/subtracts, {text.count('Spill')} spills, "
             f"{text.count('Reload')} reloads")  # fmt: skip
@@ -68,9 +69,15 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=24000, help="steps per run (default 24000)")
     parser.add_argument("--batch", type=int, default=128, help="trajectories (default 128)")
     args = parser.parse_args()
+    block = compressed.MODE_BLOCK
     for modes in args.modes:
-        if modes < 16 or modes % compressed.MODE_BLOCK:
-            parser.error(f"--modes {modes}: a multiple of {compressed.MODE_BLOCK}, >= 16")
+        if modes < 16 or modes % block:
+            parser.error(f"--modes {modes}: a multiple of {block}, >= 16")
+    if args.group is not None and (args.group < block or args.group % block):
+        parser.error(f"--group {args.group}: a multiple of {block}, >= {block}")
+    for name in ("steps", "batch"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} {getattr(args, name)}: an integer >= 1")
     if args.group is not None:
         compressed.MODE_GROUP = args.group
     original = compressed.compiled_modes
@@ -88,7 +95,7 @@ def main() -> None:
     try:
         for modes in args.modes:
             compressed.compiled_modes = lambda k, modes=modes: max(modes, original(k))
-            for old in glob.glob("*.ll"):  # Taichi numbers the files anew after a restart
+            for old in glob.glob("*.ll"):  # so that the folder holds this kernel's IR only
                 os.remove(old)
             setup.run(2, args.steps, MEMORY)
             setup.run(2, args.steps, MEMORY)

@@ -31,3 +31,9 @@ def test_each_kernel_gets_its_line():
 def test_modes_that_are_no_kernel_are_refused():
     run = _census("--modes", "18")
     assert run.returncode == 2 and "multiple of 4" in run.stderr
+
+
+def test_groups_and_sizes_that_are_no_kernel_are_refused():
+    for field, value in (("--group", "0"), ("--group", "6"), ("--steps", "0"), ("--batch", "-3")):
+        run = _census(field, value)
+        assert run.returncode == 2 and field in run.stderr and "Traceback" not in run.stderr
